@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""Run one groovefoil scene and write its fields and summary.
+
+    mpirun -n 2 python run_full_width.py [SCENE.toml] [--out DIR] [--set table.key=value ...]
+                                         [PETSc options, e.g. -steady_snes_monitor]
+
+With no scene it runs the default: the Ch. 4 full-width case of Table 4.1,
+(2LL, 2LG) = (300, 500) um, T = 0.7 N, 6 m/s. Writes DIR/fields.xdmf (+ .h5) with w, h, pc and
+pc/BWP, and DIR/summary.json. Exit status: 0 converged, 2 bad input, 3 solver failure.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def split_petsc(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Separate PETSc options (single dash, e.g. ``-steady_snes_monitor`` or
+    ``-steady_ksp_type gmres``) from this script's own arguments. A PETSc option takes the next
+    word as its value unless that word starts with '-' or names a .toml scene."""
+    own, petsc = [], []
+    words = iter(range(len(argv)))
+    for i in words:
+        word = argv[i]
+        if word.startswith("-") and not word.startswith("--") and len(word) > 2:
+            petsc.append(word)
+            nxt = argv[i + 1] if i + 1 < len(argv) else None
+            if nxt is not None and not nxt.startswith("-") and not nxt.endswith(".toml"):
+                petsc.append(nxt)
+                next(words)
+        else:
+            own.append(word)
+    return own, petsc
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scene", nargs="?", help="scene TOML file (default: built-in Ch. 4 scene)")
+    parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
+    own, petsc_args = split_petsc(argv)
+    return parser.parse_args(own), petsc_args
+
+
+def main(argv=None) -> int:
+    args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    from mpi4py import MPI
+    from petsc4py import PETSc
+    PETSc.Options().insertString(" ".join(petsc_args))
+
+    from solver.nonlinear import SolverError
+    from solver.output import remove_stale, write_fields, write_summary
+    from solver.pipeline import solve_steady, summary
+    from solver.scene import SceneError, load_scene
+
+    comm = MPI.COMM_WORLD
+    say = print if comm.rank == 0 else (lambda *a, **k: None)
+    try:
+        scene = load_scene(args.scene, args.overrides)
+        check_supported(scene)
+    except (SceneError, ValueError) as err:
+        say(f"error: {err}", file=sys.stderr)
+        return 2
+    out_dir = Path(args.out or scene.output.directory)
+    remove_stale(out_dir, comm)
+    try:
+        result = solve_steady(scene, comm)
+    except SolverError as err:
+        say(f"error: {err}\nNo results were written to {out_dir}.", file=sys.stderr)
+        return 3
+    except ValueError as err:  # geometry parameters refused by geometry/
+        say(f"error: {err}", file=sys.stderr)
+        return 2
+    figures = summary(result)
+    if scene.output.fields:
+        write_fields(result.problem, result.data, out_dir)
+    write_summary(figures, out_dir, comm)
+    report(figures, out_dir, say)
+    return 0
+
+
+def check_supported(scene) -> None:
+    """Refuse what this release cannot solve yet, rather than return something else."""
+    if scene.operation.tape_speed > 0 or (scene.operation.roller_speed or 0) > 0:
+        raise ValueError(
+            f"operation.tape_speed = {scene.operation.tape_speed:g} m/s: the air film is not "
+            "implemented yet, so only dry contact (speed 0) can be solved; "
+            "run with --set operation.tape_speed=0")
+    if scene.analysis.kind != "steady":
+        raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: only 'steady' is implemented")
+
+
+def report(figures: dict, out_dir: Path, say) -> None:
+    s = figures["solver"]
+    say(f"converged: {s['snes_reason_name']} after {s['newton_iterations']} Newton iterations, "
+        f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "
+        f"{s['wall_time_s']:.1f} s")
+    say(f"traction ratio {figures['traction_ratio']:.4f}, flying height "
+        f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
+        f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "
+        f"{figures['force_balance_residual']:.2e}")
+    say(f"wrote {out_dir / 'summary.json'}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,71 @@
+"""Every difference between dolfinx 0.5.2 (Debian 12) and 0.9.0 (Debian 13), and nothing else.
+
+The rest of the code is written against the 0.9 API and calls these shims where 0.5.2 differs.
+"""
+from __future__ import annotations
+
+import dolfinx
+import numpy as np
+from dolfinx import fem, geometry
+from dolfinx import mesh as dmesh
+
+DOLFINX_VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
+
+
+def functionspace(mesh, family: str, degree: int, shape: tuple[int, ...] | None = None):
+    """A Lagrange-type function space (``fem.functionspace`` in 0.9, ``FunctionSpace`` in 0.5)."""
+    if hasattr(fem, "functionspace"):
+        return fem.functionspace(mesh, (family, degree) if shape is None else (family, degree, shape))
+    return fem.FunctionSpace(mesh, (family, degree) if shape is None else (family, degree, shape[0]))
+
+
+def petsc_vec(u: fem.Function):
+    """The PETSc vector wrapping a Function's values (``u.x.petsc_vec`` / ``u.vector``)."""
+    return u.x.petsc_vec if hasattr(u.x, "petsc_vec") else u.vector
+
+
+def model_to_mesh(model, comm, rank: int = 0, gdim: int = 2):
+    """gmsh model -> (mesh, cell_tags, facet_tags), ghosted across shared facets.
+
+    Interior-facet integrals (the C0 interior penalty) need ghost cells on shared facets;
+    0.9 no longer ghosts by default in parallel.
+    """
+    from dolfinx.io import gmshio
+    if DOLFINX_VERSION >= (0, 6):
+        partitioner = dmesh.create_cell_partitioner(dmesh.GhostMode.shared_facet)
+        out = gmshio.model_to_mesh(model, comm, rank, gdim=gdim, partitioner=partitioner)
+    else:
+        out = gmshio.model_to_mesh(model, comm, rank, gdim=gdim)
+    if hasattr(out, "mesh"):  # 0.10 returns a MeshData record
+        return out.mesh, out.cell_tags, out.facet_tags
+    return out
+
+
+def interpolation_points(V):
+    """Reference interpolation points of a space's element (a method in 0.5, a property later)."""
+    pts = V.element.interpolation_points
+    return pts() if callable(pts) else pts
+
+
+def expression(ufl_expr, V) -> fem.Expression:
+    """A compiled UFL expression evaluated at V's interpolation points."""
+    return fem.Expression(ufl_expr, interpolation_points(V))
+
+
+def cells_colliding(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local cells that contain the (n, 3) points: (indices of found points, one cell each)."""
+    tdim = mesh.topology.dim
+    if hasattr(geometry, "bb_tree"):
+        tree = geometry.bb_tree(mesh, tdim)
+        candidates = geometry.compute_collisions_points(tree, points)
+    else:
+        tree = geometry.BoundingBoxTree(mesh, tdim)
+        candidates = geometry.compute_collisions(tree, points)
+    colliding = geometry.compute_colliding_cells(mesh, candidates, points)
+    found, cells = [], []
+    for i in range(points.shape[0]):
+        links = colliding.links(i)
+        if len(links) > 0:
+            found.append(i)
+            cells.append(links[0])
+    return np.asarray(found, dtype=np.int32), np.asarray(cells, dtype=np.int32)

@@ -1,0 +1,94 @@
+"""gmsh model -> dolfinx mesh, tags and cellwise indicators: the only place the two meet."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gmsh
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from geometry import FullWidthGeometry, SingleLandGeometry, build_full_width, build_single_land
+from solver import compat
+from solver.scene import Scene
+
+
+@dataclass
+class Domain:
+    """The mesh with its tags, the land/groove pattern and DG0 indicators.
+
+    ``land`` is 1 on land cells, ``wrap`` is 1 on cells inside the wrap (L1 < x < L2),
+    ``land_index`` is the land number k (0, 1, ...) or -1 in a groove.
+    """
+    mesh: object
+    cell_tags: object
+    facet_tags: object
+    tags: object  # geometry.GeometryTags (identical on every rank)
+    land: fem.Function
+    wrap: fem.Function
+    land_index: fem.Function
+
+    @property
+    def comm(self):
+        return self.mesh.comm
+
+    @property
+    def lands(self) -> list[tuple[int, float, float]]:
+        """(cell tag, y_min, y_max) for each land [m]."""
+        return list(self.tags.lands)
+
+    def cell_sizes(self):
+        """UFL (hx, hy) of the axis-aligned rectangular cells [m], from the cell Jacobian."""
+        J = ufl.Jacobian(self.mesh)
+        return abs(J[0, 0]) + abs(J[0, 1]), abs(J[1, 0]) + abs(J[1, 1])
+
+
+def geometry_params(scene: Scene):
+    """The geometry parameters of a scene (full-width or single-land cell)."""
+    t, r, n = scene.tape, scene.roller, scene.numerics
+    sizes = dict(h_land_edge=n.h_land_edge, h_land=n.h_land, h_groove=n.h_groove,
+                 h_wrap_line=n.h_wrap_line, h_wrap=n.h_wrap, h_free=n.h_free, growth=n.growth)
+    if scene.analysis.domain == "single-land":
+        return SingleLandGeometry(length=t.length, land_width=r.land_width, groove_width=r.groove_width,
+                                  wrap_start=r.wrap_start, wrap_end=r.wrap_end, **sizes)
+    return FullWidthGeometry(length=t.length, width=t.width, land_width=r.land_width,
+                             groove_width=r.groove_width, wrap_start=r.wrap_start,
+                             wrap_end=r.wrap_end, pattern_offset=r.pattern_offset,
+                             grooved=r.grooved, **sizes)
+
+
+def build_domain(params, comm=MPI.COMM_WORLD) -> Domain:
+    """Mesh the geometry with gmsh on rank 0 and distribute it over ``comm``."""
+    builder = build_single_land if isinstance(params, SingleLandGeometry) else build_full_width
+    tags = None
+    if comm.rank == 0:
+        gmsh.initialize(["gmsh", "-nopopup"], False)
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("groovefoil")
+        try:
+            tags = builder(gmsh.model, params)
+            mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
+        finally:
+            gmsh.finalize()
+    else:
+        mesh, cell_tags, facet_tags = compat.model_to_mesh(None, comm, 0, gdim=2)
+    tags = comm.bcast(tags, root=0)
+    return _with_indicators(mesh, cell_tags, facet_tags, tags)
+
+
+def _with_indicators(mesh, cell_tags, facet_tags, tags) -> Domain:
+    V0 = compat.functionspace(mesh, "DG", 0)
+    land, wrap, land_index = fem.Function(V0), fem.Function(V0), fem.Function(V0)
+    edges = np.array([(y0, y1) for _, y0, y1 in tags.lands]).reshape(-1, 2)
+
+    def index_of(x):
+        inside = (x[1][:, None] > edges[:, 0]) & (x[1][:, None] < edges[:, 1])
+        return np.where(inside.any(axis=1), inside.argmax(axis=1), -1).astype(float)
+
+    land_index.interpolate(index_of)
+    land.interpolate(lambda x: (index_of(x) >= 0).astype(float))
+    wrap.interpolate(lambda x: ((x[0] > tags.wrap_start) & (x[0] < tags.wrap_end)).astype(float))
+    for f in (land, wrap, land_index):
+        f.x.scatter_forward()
+    return Domain(mesh, cell_tags, facet_tags, tags, land, wrap, land_index)

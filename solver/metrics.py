@@ -1,0 +1,164 @@
+"""The figures that matter, reduced over the communicator (every rank gets the same numbers).
+
+Contact loads are taken from the nodal contact forces f_i = integral of pc phi_i (asperity) or
+the VI reaction at the active nodes (rigid), so both models share one path. The line load of a
+land at the wrap centre is the weak evaluation sum_i f_i g(x_i) over the land's dofs, with g a
+cos^2 bump of unit integral centred on the wrap centre (half-width a quarter of the wrap).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from solver import compat
+from solver.contact import guide_recess
+from solver.problem import LENGTH_SCALE
+
+
+@dataclass
+class Owned:
+    """Owned dof data of the deflection space as numpy arrays (physical units)."""
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray          # [m]
+    h: np.ndarray          # clearance to the land plane [m]
+    land: np.ndarray       # land number of the dof, -1 off the lands
+    contact: np.ndarray    # nodal contact force [N]
+    area: np.ndarray       # lumped nodal area [m^2]
+    dirichlet: np.ndarray  # bool
+
+
+def _owned(problem) -> int:
+    imap = problem.V.dofmap.index_map
+    return imap.size_local * problem.V.dofmap.index_map_bs
+
+
+def _assemble_owned(form) -> np.ndarray:
+    vec = fem_petsc.assemble_vector(fem.form(form))
+    vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    out = vec.array.copy()
+    vec.destroy()
+    return out
+
+
+def owned_data(problem) -> Owned:
+    """Gather the nodal data the metrics need, on the owned dofs of this rank."""
+    n = _owned(problem)
+    coords = problem.V.tabulate_dof_coordinates()[:n]
+    t, scene = problem.domain.tags, problem.scene
+    w = problem.w.x.array[:n] * LENGTH_SCALE
+    h = w + guide_recess(coords[:, 0], t.wrap_start, t.wrap_end, scene.roller.radius)
+    land = np.full(n, -1)
+    for k, (_, y0, y1) in enumerate(problem.domain.lands):
+        land[(coords[:, 1] >= y0 - 1e-9) & (coords[:, 1] <= y1 + 1e-9)] = k
+    v = ufl.TestFunction(problem.V)
+    area = _assemble_owned(v * ufl.dx(domain=problem.domain.mesh))
+    dirichlet = np.zeros(n, dtype=bool)
+    for bc in problem.bcs:
+        dofs = bc.dof_indices()[0]
+        dirichlet[dofs[dofs < n]] = True
+    if problem.rigid:
+        contact = _assemble_owned(problem.residual_ufl) * problem.scene.belt_wrap_pressure
+        contact[(land < 0) | dirichlet] = 0.0
+    else:
+        dxq = ufl.dx(domain=problem.domain.mesh,
+                     metadata={"quadrature_degree": scene.numerics.quadrature_degree})
+        contact = _assemble_owned(problem.contact_pressure() * v * dxq)
+    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact, area, dirichlet)
+
+
+def centre_weight(x: np.ndarray, wrap_start: float, wrap_end: float) -> np.ndarray:
+    """g(x): cos^2 bump of unit integral on the central half of the wrap [1/m]."""
+    centre, half = 0.5 * (wrap_start + wrap_end), 0.25 * (wrap_end - wrap_start)
+    s = (x - centre) / half
+    return np.where(np.abs(s) < 1, np.cos(0.5 * np.pi * s) ** 2 / half, 0.0)
+
+
+def wrap_weight(x: np.ndarray, wrap_start: float, wrap_end: float, tol: float = 1e-12) -> np.ndarray:
+    """Nodal weights of the wrap indicator: 1 inside, 1/2 on the tangency lines."""
+    inside = (x > wrap_start + tol) & (x < wrap_end - tol)
+    on = (np.abs(x - wrap_start) <= tol) | (np.abs(x - wrap_end) <= tol)
+    return inside + 0.5 * on
+
+
+@dataclass
+class LandLoads:
+    index: int
+    y_min_m: float
+    y_max_m: float
+    contact_line_load_N_per_m: float
+    air_line_load_N_per_m: float
+    contact_force_N: float
+    air_force_N: float
+
+
+def land_loads(problem, data: Owned) -> list[LandLoads]:
+    """Per-land contact line load at the wrap centre and contact force in the wrap."""
+    comm, t = problem.domain.comm, problem.domain.tags
+    g = centre_weight(data.x, t.wrap_start, t.wrap_end)
+    chi = wrap_weight(data.x, t.wrap_start, t.wrap_end)
+    out = []
+    for k, (_, y0, y1) in enumerate(problem.domain.lands):
+        on = data.land == k
+        line = comm.allreduce(float(np.sum(data.contact[on] * g[on])), op=MPI.SUM)
+        force = comm.allreduce(float(np.sum(data.contact[on] * chi[on])), op=MPI.SUM)
+        out.append(LandLoads(k, y0, y1, line, 0.0, force, 0.0))
+    return out
+
+
+def point_values(u: fem.Function, points: np.ndarray) -> np.ndarray:
+    """Values of a scalar Function at (n, 2) points, on every rank (NaN where outside)."""
+    comm = u.function_space.mesh.comm
+    pts = np.zeros((points.shape[0], 3))
+    pts[:, :2] = points
+    found, cells = compat.cells_colliding(u.function_space.mesh, pts)
+    local = np.full(points.shape[0], -np.inf)
+    if found.size:
+        local[found] = u.eval(pts[found], cells).reshape(-1)
+    values = comm.allreduce(local, op=MPI.MAX)
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+@dataclass
+class ForceBalance:
+    """Vertical force balance of the tape [N]: the belt-wrap pull-down is carried by contact,
+    air, the hoop stiffness (-integral of Ds w) and the supports (their reactions)."""
+    belt_wrap: float
+    contact: float
+    air: float
+    hoop: float
+    supports: float
+    residual: float = field(init=False)
+
+    def __post_init__(self):
+        carried = self.contact + self.air + self.hoop + self.supports
+        self.residual = abs(self.belt_wrap - carried) / self.belt_wrap
+
+
+def force_balance(problem, data: Owned) -> ForceBalance:
+    comm, c, d = problem.domain.comm, problem.c, problem.domain
+    bwp = problem.scene.belt_wrap_pressure
+    raw = _assemble_owned(problem.residual_ufl) * bwp  # [N], no BC modification
+    supports = comm.allreduce(float(raw[data.dirichlet].sum()), op=MPI.SUM)
+    hoop_form = fem.form(c["Ds"] * d.wrap * c["W"] * problem.w * ufl.dx(domain=d.mesh))
+    hoop = comm.allreduce(fem.assemble_scalar(hoop_form), op=MPI.SUM)
+    area = comm.allreduce(fem.assemble_scalar(fem.form(d.wrap * ufl.dx(domain=d.mesh))), op=MPI.SUM)
+    contact = comm.allreduce(float(data.contact.sum()), op=MPI.SUM)
+    return ForceBalance(bwp * area, contact, 0.0, -hoop, supports)
+
+
+def nodal_contact_pressure(problem, data: Owned) -> np.ndarray:
+    """Contact pressure at the owned dofs [Pa]: the asperity law at the nodes, or (rigid) the
+    reaction divided by the lumped nodal area (mesh dependent at the corner line loads)."""
+    if problem.rigid:
+        safe = np.where(data.area > 0, data.area, 1.0)
+        return np.where(data.area > 0, data.contact / safe, 0.0)
+    c = problem.scene.contact
+    gap = 1 - data.h / c.engagement_height
+    return np.where((data.land >= 0) & (data.h < c.engagement_height), c.compliance * gap**2, 0.0)

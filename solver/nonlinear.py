@@ -1,0 +1,120 @@
+"""PETSc SNES for the steady problem: options prefix, defaults, failure reporting.
+
+Defaults live in one dict per solver kind; anything given on the command line under the prefix
+(``-steady_snes_monitor``, ``-steady_ksp_type gmres`` ...) overrides them.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from petsc4py import PETSc
+
+from solver import compat
+
+PREFIX = "steady_"
+NEWTON_DEFAULTS = {
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "bt",
+    "snes_rtol": 1e-9,
+    "snes_atol": 1e-30,
+    "snes_stol": 1e-12,
+    "snes_max_it": 50,
+    "ksp_type": "preonly",
+    "pc_type": "lu",
+    "pc_factor_mat_solver_type": "mumps",
+}
+VI_DEFAULTS = {**NEWTON_DEFAULTS, "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic"}
+
+
+class SolverError(RuntimeError):
+    """A nonlinear solve that did not converge (the message says why and what to try)."""
+
+
+@dataclass
+class SolveInfo:
+    converged: bool
+    reason: int
+    reason_name: str
+    newton_iterations: int
+    linear_iterations: int
+    wall_time_s: float
+
+
+def reason_name(reason: int) -> str:
+    names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+    return names.get(reason, str(reason))
+
+
+def set_default_options(prefix: str, defaults: dict) -> None:
+    """Put ``defaults`` into the PETSc options database unless the user already set them."""
+    opts = PETSc.Options()
+    for key, value in defaults.items():
+        if not opts.hasName(prefix + key):
+            opts[prefix + key] = value
+
+
+class SteadySolver:
+    """Newton (or VI Newton for rigid contact) on a problem with ``residual``, ``jacobian``,
+    ``bcs``, unknown ``w`` and, if rigid, ``bounds(vec)``."""
+
+    def __init__(self, problem, rtol: float = 1e-9, max_it: int = 50, prefix: str = PREFIX):
+        self.problem = problem
+        comm = problem.domain.comm
+        defaults = dict(VI_DEFAULTS if problem.rigid else NEWTON_DEFAULTS,
+                        snes_rtol=rtol, snes_max_it=max_it)
+        set_default_options(prefix, defaults)
+        self.b = fem_petsc.create_vector(problem.residual)
+        self.A = fem_petsc.create_matrix(problem.jacobian)
+        self.x = self.b.duplicate()
+        snes = PETSc.SNES().create(comm)
+        snes.setOptionsPrefix(prefix)
+        snes.setFunction(self._F, self.b)
+        snes.setJacobian(self._J, self.A)
+        if problem.rigid:
+            snes.setType("vinewtonrsls")
+            snes.setVariableBounds(*problem.bounds(self.x))
+        snes.setFromOptions()
+        self.snes = snes
+
+    def _update(self, x):
+        u = compat.petsc_vec(self.problem.w)
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.copy(u)
+        self.problem.w.x.scatter_forward()
+
+    def _F(self, snes, x, b):
+        self._update(x)
+        p = self.problem
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        fem_petsc.assemble_vector(b, p.residual)
+        fem_petsc.apply_lifting(b, [p.jacobian], [p.bcs], [x], -1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(b, p.bcs, x, -1.0)
+
+    def _J(self, snes, x, A, P):
+        self._update(x)
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self.problem.jacobian, self.problem.bcs)
+        A.assemble()
+
+    def solve(self, what: str = "steady solve") -> SolveInfo:
+        """Solve from the problem's current state; raise SolverError if SNES fails."""
+        compat.petsc_vec(self.problem.w).copy(self.x)
+        start = time.perf_counter()
+        self.snes.solve(None, self.x)
+        wall = time.perf_counter() - start
+        self._update(self.x)
+        reason = self.snes.getConvergedReason()
+        info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
+                         self.snes.getLinearSolveIterations(), wall)
+        if not info.converged:
+            raise SolverError(
+                f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
+                f"{info.newton_iterations} Newton iterations. Try -{PREFIX}snes_monitor to watch "
+                f"it, more iterations (numerics.max_it), a stiffer contact.compliance, or a finer "
+                f"mesh at the land edges (numerics.h_land_edge).")
+        return info

@@ -1,0 +1,292 @@
+"""Scene parameters: one typed, validated dataclass per concept, read from TOML.
+
+A scene file has the tables ``[tape] [roller] [operation] [air] [contact] [analysis]
+[numerics] [output]``; each maps one to one onto a dataclass below. Values are SI numbers or
+strings with a unit (see :mod:`solver.units`). ``--set table.key=value`` overrides apply on top.
+Unknown tables or keys, wrong units and out-of-range values raise :class:`SceneError`, whose
+message names the key, its value and what is allowed.
+
+Defaults are the Ch. 4 full-width scene of the source text (Table 4.1, (2LL, 2LG) = (300, 500) um,
+T = 0.7 N, 6 m/s). Wrap tangency points, which the text does not give, default to a quarter and
+three quarters of the span: ``wrap_start = length / 4``, ``wrap_end = 3 length / 4``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from solver.units import SI_UNIT, to_si
+
+
+class SceneError(ValueError):
+    """A scene value that is unknown, malformed or out of range."""
+
+
+def _q(default, quantity: str = "dimensionless", *, gt=None, ge=None, lt=None, le=None,
+       optional: bool = False, doc: str = ""):
+    """A numeric parameter with its quantity (for units) and bounds."""
+    return field(default=default, metadata=dict(kind="number", quantity=quantity, gt=gt, ge=ge,
+                                                lt=lt, le=le, optional=optional, doc=doc))
+
+
+def _choice(default: str, choices: tuple[str, ...], doc: str = ""):
+    return field(default=default, metadata=dict(kind="choice", choices=choices, doc=doc))
+
+
+def _flag(default: bool, doc: str = ""):
+    return field(default=default, metadata=dict(kind="bool", doc=doc))
+
+
+def _int(default: int, *, ge: int = 1, le: int | None = None, doc: str = ""):
+    return field(default=default, metadata=dict(kind="int", ge=ge, le=le, doc=doc))
+
+
+def _check_number(name: str, value, meta) -> float | None:
+    if value is None and meta["optional"]:
+        return None
+    try:
+        value = to_si(name, value, meta["quantity"])
+    except ValueError as err:
+        raise SceneError(str(err)) from None
+    unit = SI_UNIT[meta["quantity"]]
+    shown = f"{name} = {value:g}{' ' + unit if unit else ''}"
+    for op, bound, ok in (("> ", meta["gt"], lambda v, b: v > b), (">= ", meta["ge"], lambda v, b: v >= b),
+                          ("< ", meta["lt"], lambda v, b: v < b), ("<= ", meta["le"], lambda v, b: v <= b)):
+        if bound is not None and not ok(value, bound):
+            raise SceneError(f"{shown} is out of range: must be {op}{bound:g}{' ' + unit if unit else ''}")
+    return value
+
+
+class _Params:
+    """Validation and conversion shared by the parameter dataclasses."""
+
+    table = ""
+
+    def __post_init__(self):
+        for f in fields(self):
+            name, meta, value = f"{self.table}.{f.name}", f.metadata, getattr(self, f.name)
+            kind = meta.get("kind")
+            if kind == "number":
+                value = _check_number(name, value, meta)
+            elif kind == "choice" and value not in meta["choices"]:
+                raise SceneError(f"{name} = {value!r} is not allowed: choose one of "
+                                 + ", ".join(repr(c) for c in meta["choices"]))
+            elif kind == "str" and not (isinstance(value, str) and value):
+                raise SceneError(f"{name} = {value!r}: must be a non-empty string")
+            elif kind == "bool" and not isinstance(value, bool):
+                raise SceneError(f"{name} = {value!r}: must be true or false")
+            elif kind == "int":
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise SceneError(f"{name} = {value!r}: must be an integer")
+                if value < meta["ge"] or (meta["le"] is not None and value > meta["le"]):
+                    raise SceneError(f"{name} = {value} is out of range: must be in "
+                                     f"[{meta['ge']}, {meta['le']}]")
+            object.__setattr__(self, f.name, value)
+        self.check()
+
+    def check(self):
+        """Cross-field checks of one table (override)."""
+
+
+@dataclass(frozen=True)
+class Tape(_Params):
+    """The tape (or web): an isotropic Kirchhoff shell."""
+    table = "tape"
+    youngs_modulus: float = _q(5e9, "pressure", gt=0, doc="E [Pa]")
+    poisson_ratio: float = _q(0.3, gt=-1.0, lt=0.5, doc="nu [-]")
+    density: float = _q(1400.0, "density", gt=0, doc="rho [kg/m^3]")
+    thickness: float = _q(7e-6, "length", gt=0, doc="c [m]")
+    width: float = _q(12.7e-3, "length", gt=0, doc="Ly [m]")
+    length: float = _q(7.1e-3, "length", gt=0, doc="Lx, span between the simple supports [m]")
+
+    @property
+    def bending_rigidity(self) -> float:
+        """D = E c^3 / (12 (1 - nu^2)) [N m]."""
+        return self.youngs_modulus * self.thickness**3 / (12 * (1 - self.poisson_ratio**2))
+
+    @property
+    def mass_per_area(self) -> float:
+        """rhoA = rho c [kg/m^2]."""
+        return self.density * self.thickness
+
+
+@dataclass(frozen=True)
+class Roller(_Params):
+    """The grooved roller: radius, land/groove pattern (full widths 2LL, 2LG) and wrap."""
+    table = "roller"
+    radius: float = _q(7.5e-3, "length", gt=0, doc="R [m]")
+    land_width: float = _q(300e-6, "length", gt=0, doc="2LL [m]")
+    groove_width: float = _q(500e-6, "length", gt=0, doc="2LG [m]")
+    grooved: bool = _flag(True, "false: a smooth roller (one land over the full width)")
+    pattern_offset: float | None = _q(None, "length", ge=0, optional=True,
+                                      doc="y of one land centre [m]; default: symmetric about Ly/2")
+    wrap_start: float | None = _q(None, "length", gt=0, optional=True, doc="L1 [m]; default Lx/4")
+    wrap_end: float | None = _q(None, "length", gt=0, optional=True, doc="L2 [m]; default 3Lx/4")
+
+
+@dataclass(frozen=True)
+class Operation(_Params):
+    """Tension and speeds."""
+    table = "operation"
+    tension: float = _q(0.7, "force", gt=0, doc="T [N]")
+    tape_speed: float = _q(6.0, "speed", ge=0, le=50.0, doc="Vt [m/s]")
+    roller_speed: float | None = _q(None, "speed", ge=0, le=50.0, optional=True,
+                                    doc="Vr [m/s]; default = tape_speed (no slip)")
+
+
+@dataclass(frozen=True)
+class Air(_Params):
+    """The air film: compressible Reynolds equation with first-order slip."""
+    table = "air"
+    viscosity: float = _q(1.81e-5, "viscosity", gt=0, doc="mu [Pa s]")
+    mean_free_path: float = _q(6.35e-8, "length", ge=0, doc="lam_a at ambient pressure [m]")
+    ambient_pressure: float = _q(101.3e3, "pressure", gt=0, doc="pa [Pa]")
+    slip: str = _choice("pressure-dependent", ("pressure-dependent", "ambient", "none"))
+    compressible: bool = _flag(True)
+
+
+@dataclass(frozen=True)
+class Contact(_Params):
+    """Tape-land contact: asperity law pc = P0 (1 - h/sigma)^2 for h < sigma, or rigid h >= 0."""
+    table = "contact"
+    model: str = _choice("asperity", ("asperity", "rigid"))
+    compliance: float = _q(1e5, "pressure", gt=0, doc="P0 [Pa]")
+    engagement_height: float = _q(90e-9, "length", gt=0, doc="sigma [m]")
+
+
+@dataclass(frozen=True)
+class Analysis(_Params):
+    table = "analysis"
+    domain: str = _choice("full-width", ("full-width", "single-land"))
+    kind: str = _choice("steady", ("steady", "transient"))
+
+
+@dataclass(frozen=True)
+class Numerics(_Params):
+    """Discretisation and solver settings (mesh sizes in metres)."""
+    table = "numerics"
+    h_land_edge: float = _q(10e-6, "length", gt=0, doc="cell size across a land edge")
+    h_land: float = _q(40e-6, "length", gt=0, doc="largest cell across a land")
+    h_groove: float = _q(100e-6, "length", gt=0, doc="largest cell across a groove")
+    h_wrap_line: float = _q(50e-6, "length", gt=0, doc="cell size along x at the wrap lines")
+    h_wrap: float = _q(400e-6, "length", gt=0, doc="largest cell along x inside the wrap")
+    h_free: float = _q(400e-6, "length", gt=0, doc="largest cell along x outside the wrap")
+    growth: float = _q(1.3, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")
+    degree: int = _int(2, ge=2, le=4, doc="Lagrange degree of the deflection (C0 interior penalty)")
+    penalty: float = _q(8.0, gt=0, doc="C0-IP penalty factor alpha (times D/h)")
+    quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
+    rtol: float = _q(1e-9, gt=0, lt=1, doc="SNES relative residual tolerance")
+    max_it: int = _int(50, ge=1, le=1000, doc="SNES iterations per solve")
+
+
+@dataclass(frozen=True)
+class Output(_Params):
+    table = "output"
+    directory: str = field(default="results", metadata=dict(kind="str"))
+    fields: bool = _flag(True, "write fields.xdmf/.h5")
+
+
+TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Analysis, Numerics, Output)}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete, validated scene (all values SI)."""
+    tape: Tape = field(default_factory=Tape)
+    roller: Roller = field(default_factory=Roller)
+    operation: Operation = field(default_factory=Operation)
+    air: Air = field(default_factory=Air)
+    contact: Contact = field(default_factory=Contact)
+    analysis: Analysis = field(default_factory=Analysis)
+    numerics: Numerics = field(default_factory=Numerics)
+    output: Output = field(default_factory=Output)
+
+    def __post_init__(self):
+        r, t = self.roller, self.tape
+        start = t.length / 4 if r.wrap_start is None else r.wrap_start
+        end = 3 * t.length / 4 if r.wrap_end is None else r.wrap_end
+        if not start < end:
+            raise SceneError(f"roller.wrap_start = {start:g} m must be < roller.wrap_end = {end:g} m")
+        if end >= t.length:
+            raise SceneError(f"roller.wrap_end = {end:g} m must be < tape.length = {t.length:g} m "
+                             "(the wrap must lie inside the span)")
+        if r.grooved and r.land_width + r.groove_width > t.width:
+            raise SceneError(f"roller.land_width + roller.groove_width = "
+                             f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
+        if r.pattern_offset is not None and r.pattern_offset >= t.width:
+            raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
+        roller = dataclasses.replace(r, wrap_start=start, wrap_end=end)
+        object.__setattr__(self, "roller", roller)
+
+    @property
+    def tension_per_width(self) -> float:
+        """T' = T / Ly [N/m]."""
+        return self.operation.tension / self.tape.width
+
+    @property
+    def belt_wrap_pressure(self) -> float:
+        """BWP = T / (R Ly) [Pa]."""
+        return self.operation.tension / (self.roller.radius * self.tape.width)
+
+    @property
+    def roller_speed(self) -> float:
+        op = self.operation
+        return op.tape_speed if op.roller_speed is None else op.roller_speed
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Every parameter in SI, table by table (for the summary)."""
+        return {name: dataclasses.asdict(getattr(self, name)) for name in TABLES}
+
+
+def _parse_override(text: str) -> tuple[str, str, Any]:
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise SceneError(f"--set {text!r}: expected table.key=value")
+    dotted, raw = text.split("=", 1)
+    table, key = dotted.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word such as rigid, or a value with a unit: 300 um
+    return table, key, value
+
+
+def build_scene(data: dict[str, dict[str, Any]], overrides: list[str] = ()) -> Scene:
+    """Make a Scene from nested dicts (TOML tables) plus ``table.key=value`` overrides."""
+    merged: dict[str, dict[str, Any]] = {}
+    for table, values in data.items():
+        if table not in TABLES:
+            raise SceneError(f"unknown table [{table}]: allowed are " + ", ".join(TABLES))
+        if not isinstance(values, dict):
+            raise SceneError(f"[{table}] must be a table of keys")
+        merged[table] = dict(values)
+    for text in overrides:
+        table, key, value = _parse_override(text)
+        if table not in TABLES:
+            raise SceneError(f"--set {text!r}: unknown table {table!r}: allowed are " + ", ".join(TABLES))
+        merged.setdefault(table, {})[key] = value
+    parts = {}
+    for table, cls in TABLES.items():
+        values = merged.get(table, {})
+        known = {f.name for f in fields(cls)}
+        for key in values:
+            if key not in known:
+                raise SceneError(f"unknown key {table}.{key}: [{table}] takes " + ", ".join(sorted(known)))
+        parts[table] = cls(**values)
+    return Scene(**parts)
+
+
+def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
+    """Read a TOML scene file (None: the defaults) and apply overrides."""
+    data = {}
+    if path is not None:
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise SceneError(f"scene file {str(path)!r} does not exist") from None
+        except tomllib.TOMLDecodeError as err:
+            raise SceneError(f"scene file {str(path)!r} is not valid TOML: {err}") from None
+    return build_scene(data, list(overrides))
+
