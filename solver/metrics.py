@@ -29,7 +29,8 @@ class Owned:
     w: np.ndarray          # [m]
     h: np.ndarray          # clearance to the land plane [m]
     land: np.ndarray       # land number of the dof, -1 off the lands
-    contact: np.ndarray    # nodal contact force [N]
+    contact: np.ndarray    # nodal contact force [N] (law + VI reaction)
+    reaction: np.ndarray   # the VI reaction part of it [N] (zero without a VI)
     area: np.ndarray       # lumped nodal area [m^2]
     dirichlet: np.ndarray  # bool
 
@@ -63,14 +64,15 @@ def owned_data(problem) -> Owned:
     for bc in problem.bcs:
         dofs = bc.dof_indices()[0]
         dirichlet[dofs[dofs < n]] = True
-    if problem.rigid:
-        contact = _assemble_owned(problem.residual_ufl) * problem.scene.belt_wrap_pressure
-        contact[(land < 0) | dirichlet] = 0.0
-    else:
-        dxq = ufl.dx(domain=problem.domain.mesh,
-                     metadata={"quadrature_degree": scene.numerics.quadrature_degree})
-        contact = _assemble_owned(problem.contact_pressure() * v * dxq)
-    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact, area, dirichlet)
+    dxq = ufl.dx(domain=problem.domain.mesh,
+                 metadata={"quadrature_degree": scene.numerics.quadrature_degree})
+    contact = _assemble_owned(problem.contact_pressure() * v * dxq)
+    reaction = np.zeros(n)
+    if problem.rigid:  # the VI reaction: the residual at the active land nodes
+        reaction = _assemble_owned(problem.residual_ufl) * problem.scene.belt_wrap_pressure
+        reaction[(land < 0) | dirichlet] = 0.0
+    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, area,
+                 dirichlet)
 
 
 def centre_weight(x: np.ndarray, wrap_start: float, wrap_end: float) -> np.ndarray:
@@ -154,11 +156,46 @@ def force_balance(problem, data: Owned) -> ForceBalance:
 
 
 def nodal_contact_pressure(problem, data: Owned) -> np.ndarray:
-    """Contact pressure at the owned dofs [Pa]: the asperity law at the nodes, or (rigid) the
+    """Contact pressure at the owned dofs [Pa]: the contact law at the nodes, plus (VI) the
     reaction divided by the lumped nodal area (mesh dependent at the corner line loads)."""
+    c = problem.c
     if problem.rigid:
-        safe = np.where(data.area > 0, data.area, 1.0)
-        return np.where(data.area > 0, data.contact / safe, 0.0)
-    c = problem.scene.contact
-    gap = 1 - data.h / c.engagement_height
-    return np.where((data.land >= 0) & (data.h < c.engagement_height), c.compliance * gap**2, 0.0)
+        law = np.where(data.h < 0, c["P_pen"].value * (data.h / c["delta"].value) ** 2, 0.0)
+    else:
+        sigma = c["sigma"].value
+        law = np.where(data.h < sigma, c["P0"].value * (1 - data.h / sigma) ** 2, 0.0)
+    safe = np.where(data.area > 0, data.area, 1.0)
+    return np.where(data.land >= 0, law + np.maximum(data.reaction, 0.0) / safe, 0.0)
+
+
+@dataclass
+class ContactPattern:
+    """Where a land touches, across the land at one x (the closed form's three states)."""
+    state: int                # 1 corners only, 2 corners and centre line, 3 corners and a patch
+    corners: bool
+    patch_width_m: float      # extent of the central contact (0 for none, ~one cell for a line)
+    cell_size_m: float        # the largest cell across the land, to judge a line from a patch
+
+
+def contact_pattern(problem, data: Owned, land: int, x: float, threshold: float = 0.5) -> ContactPattern:
+    """Classify the contact of land ``land`` on the node column nearest to ``x``: a node is in
+    contact where its nodal pressure exceeds ``threshold`` * BWP."""
+    comm = problem.domain.comm
+    xs = comm.allgather(data.x)
+    x_col = min(np.concatenate(xs), key=lambda xi: abs(xi - x))
+    on = (data.land == land) & np.isclose(data.x, x_col, rtol=0, atol=1e-12)
+    y = np.concatenate(comm.allgather(data.y[on]))
+    f = np.concatenate(comm.allgather(nodal_contact_pressure(problem, data)[on]))
+    order = np.argsort(y)
+    y, f = y[order], f[order]
+    y, unique = np.unique(y, return_index=True)
+    f = f[unique]
+    active = f > threshold * problem.scene.belt_wrap_pressure
+    corners = bool(active[0] and active[-1])
+    inner = active.copy()
+    inner[[0, -1]] = False
+    cell = float(np.max(np.diff(y)) * 2) if y.size > 1 else 0.0  # Q2: two node gaps per cell
+    if not inner.any():
+        return ContactPattern(1, corners, 0.0, cell)
+    width = float(y[inner].max() - y[inner].min())
+    return ContactPattern(2 if width <= cell else 3, corners, width, cell)

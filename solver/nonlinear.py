@@ -27,6 +27,7 @@ NEWTON_DEFAULTS = {
     "pc_factor_mat_solver_type": "mumps",
 }
 VI_DEFAULTS = {**NEWTON_DEFAULTS, "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic"}
+VI_PREFIX = "rigid_"
 
 
 class SolverError(RuntimeError):
@@ -41,6 +42,7 @@ class SolveInfo:
     newton_iterations: int
     linear_iterations: int
     wall_time_s: float
+    continuation_steps: int = 0
 
 
 def reason_name(reason: int) -> str:
@@ -57,14 +59,14 @@ def set_default_options(prefix: str, defaults: dict) -> None:
 
 
 class SteadySolver:
-    """Newton (or VI Newton for rigid contact) on a problem with ``residual``, ``jacobian``,
-    ``bcs``, unknown ``w`` and, if rigid, ``bounds(vec)``."""
+    """Newton (or, with ``vi``, VI Newton) on a problem with ``residual``, ``jacobian``, ``bcs``,
+    unknown ``w`` and, for a VI, ``bounds(vec)``."""
 
-    def __init__(self, problem, rtol: float = 1e-9, max_it: int = 50, prefix: str = PREFIX):
-        self.problem = problem
+    def __init__(self, problem, rtol: float = 1e-9, max_it: int = 50, prefix: str = PREFIX,
+                 vi: bool = False):
+        self.problem, self.prefix = problem, prefix
         comm = problem.domain.comm
-        defaults = dict(VI_DEFAULTS if problem.rigid else NEWTON_DEFAULTS,
-                        snes_rtol=rtol, snes_max_it=max_it)
+        defaults = dict(VI_DEFAULTS if vi else NEWTON_DEFAULTS, snes_rtol=rtol, snes_max_it=max_it)
         set_default_options(prefix, defaults)
         self.b = fem_petsc.create_vector(problem.residual)
         self.A = fem_petsc.create_matrix(problem.jacobian)
@@ -73,7 +75,7 @@ class SteadySolver:
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._F, self.b)
         snes.setJacobian(self._J, self.A)
-        if problem.rigid:
+        if vi:
             snes.setType("vinewtonrsls")
             snes.setVariableBounds(*problem.bounds(self.x))
         snes.setFromOptions()
@@ -101,8 +103,20 @@ class SteadySolver:
         fem_petsc.assemble_matrix(A, self.problem.jacobian, self.problem.bcs)
         A.assemble()
 
-    def solve(self, what: str = "steady solve") -> SolveInfo:
-        """Solve from the problem's current state; raise SolverError if SNES fails."""
+    def solve(self, what: str = "steady solve", rtol: float | None = None) -> SolveInfo:
+        """Solve from the problem's current state; raise SolverError if SNES fails.
+
+        ``rtol`` loosens the relative tolerance for this solve only (continuation steps)."""
+        if rtol is not None:
+            saved = self.snes.getTolerances()
+            self.snes.setTolerances(rtol=rtol)
+        try:
+            return self._solve(what)
+        finally:
+            if rtol is not None:
+                self.snes.setTolerances(*saved)
+
+    def _solve(self, what: str) -> SolveInfo:
         compat.petsc_vec(self.problem.w).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)
@@ -114,7 +128,7 @@ class SteadySolver:
         if not info.converged:
             raise SolverError(
                 f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
-                f"{info.newton_iterations} Newton iterations. Try -{PREFIX}snes_monitor to watch "
+                f"{info.newton_iterations} Newton iterations. Try -{self.prefix}snes_monitor to watch "
                 f"it, more iterations (numerics.max_it), a stiffer contact.compliance, or a finer "
                 f"mesh at the land edges (numerics.h_land_edge).")
         return info

@@ -11,7 +11,8 @@ from mpi4py import MPI
 
 from solver import compat, metrics
 from solver.mesh import Domain, build_domain, geometry_params
-from solver.nonlinear import SolveInfo, SteadySolver
+from solver.contact import PENALTY_DEPTHS
+from solver.nonlinear import VI_PREFIX, SolveInfo, SteadySolver
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -32,10 +33,28 @@ def solve_steady(scene: Scene, comm) -> SteadyResult:
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
     problem.initial_guess()
-    solver = SteadySolver(problem, rtol=scene.numerics.rtol, max_it=scene.numerics.max_it)
-    info = solver.solve()
+    info = _solve(problem, scene)
     data = metrics.owned_data(problem)
     return SteadyResult(scene, domain, problem, info, data, time.perf_counter() - start)
+
+
+def _solve(problem: TapeProblem, scene: Scene) -> SolveInfo:
+    """Newton; for rigid contact a penalty continuation, then optionally the VI (solver.contact)."""
+    n = scene.numerics
+    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+    if not problem.rigid:
+        return solver.solve()
+    steps = []
+    for depth in PENALTY_DEPTHS:
+        problem.set_penalty_depth(depth)
+        steps.append(solver.solve(f"rigid contact, penalty step delta = {depth:g} m", rtol=1e-6))
+    steps[-1] = solver.solve(f"rigid contact, penalty step delta = {PENALTY_DEPTHS[-1]:g} m")
+    if n.rigid_vi:
+        vi = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, prefix=VI_PREFIX, vi=True)
+        steps.append(vi.solve("rigid contact, variational inequality"))
+    return SolveInfo(True, steps[-1].reason, steps[-1].reason_name,
+                     sum(s.newton_iterations for s in steps), sum(s.linear_iterations for s in steps),
+                     sum(s.wall_time_s for s in steps), continuation_steps=len(steps) - 1)
 
 
 def contact_area(result: SteadyResult) -> float:
@@ -76,7 +95,7 @@ def summary(result: SteadyResult) -> dict:
                  "ranks": comm.size},
         "solver": {"kind": result.scene.analysis.kind, "contact_model": result.scene.contact.model,
                    "newton_iterations": info.newton_iterations,
-                   "linear_iterations": info.linear_iterations, "continuation_steps": 0,
+                   "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s},
         "belt_wrap_pressure_Pa": bwp,

@@ -14,7 +14,8 @@ from petsc4py import PETSc
 
 from geometry import tags as gtags
 from solver import compat
-from solver.contact import asperity_clearance, asperity_pressure, guide_recess
+from solver.contact import (PENALTY_DEPTHS, PENALTY_PRESSURE, asperity_clearance, asperity_pressure,
+                            guide_recess, penalty_clearance, penalty_pressure)
 from solver.mesh import Domain
 from solver.scene import Scene
 from solver.shell import bending_form, membrane_form
@@ -53,6 +54,7 @@ class TapeProblem:
             Ds=t.youngs_modulus * t.thickness / (s.roller.radius**2 * (1 - nu**2)),
             tension_eff=s.tension_per_width - t.mass_per_area * s.operation.tape_speed**2,
             bwp=s.belt_wrap_pressure, P0=s.contact.compliance, sigma=s.contact.engagement_height,
+            P_pen=PENALTY_PRESSURE, delta=PENALTY_DEPTHS[0],
             alpha=s.numerics.penalty * (s.numerics.degree - 1) * s.numerics.degree / 2,
             W=LENGTH_SCALE, scale=1.0 / s.belt_wrap_pressure)
         return {k: _const(mesh, v) for k, v in values.items()}
@@ -70,11 +72,16 @@ class TapeProblem:
         return self.c["W"] * w_hat + self.recess
 
     def contact_pressure(self):
-        """UFL asperity pressure on the lands [Pa] (zero for the rigid model, whose pressure is
-        the VI reaction)."""
+        """UFL contact pressure on the lands [Pa]: the asperity law, or for the rigid model the
+        penalty law that starts its VI (zero at a VI solution, where h >= 0 at the nodes)."""
+        h, c = self.clearance(), self.c
         if self.rigid:
-            return _const(self.domain.mesh, 0.0)
-        return self.domain.land * asperity_pressure(self.clearance(), self.c["P0"], self.c["sigma"])
+            return self.domain.land * penalty_pressure(h, c["P_pen"], c["delta"])
+        return self.domain.land * asperity_pressure(h, c["P0"], c["sigma"])
+
+    def set_penalty_depth(self, depth: float) -> None:
+        """Stiffen the rigid model's penalty law (a continuation step; no recompilation)."""
+        self.c["delta"].value = depth
 
     def _measures(self):
         mesh, ft = self.domain.mesh, self.domain.facet_tags
@@ -104,8 +111,11 @@ class TapeProblem:
     def initial_guess(self):
         """Flat tape resting on the asperities (or on the rigid lands) inside the wrap."""
         s = self.scene
-        lift = 0.0 if self.rigid else asperity_clearance(
-            s.belt_wrap_pressure, s.contact.compliance, s.contact.engagement_height)
+        if self.rigid:
+            lift = penalty_clearance(s.belt_wrap_pressure, self.c["delta"].value)
+        else:
+            lift = asperity_clearance(s.belt_wrap_pressure, s.contact.compliance,
+                                      s.contact.engagement_height)
         L1, L2 = self.domain.tags.wrap_start, self.domain.tags.wrap_end
         self.w.interpolate(lambda x: lift / LENGTH_SCALE * ((x[0] >= L1) & (x[0] <= L2)))
         fem.set_bc(compat.petsc_vec(self.w), self.bcs)

@@ -180,6 +180,8 @@ class Numerics(_Params):
     quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
     rtol: float = _q(1e-9, gt=0, lt=1, doc="SNES relative residual tolerance")
     max_it: int = _int(50, ge=1, le=1000, doc="SNES iterations per solve")
+    rigid_vi: bool = _flag(False, "rigid contact: finish the penalty continuation with the SNES VI "
+                                  "(exact h >= 0 at the nodes; may cycle on contact patches)")
 
 
 @dataclass(frozen=True)
