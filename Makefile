@@ -51,10 +51,13 @@ test-serial: setup
 	$(PY) -m pytest -q tests
 
 test-mpi: setup
-	mpirun -n 2 $(PY) -m pytest -q -m "not serial_only" tests -p no:cacheprovider
+	mpirun -n 2 $(PY) -m pytest -q -m "not serial_only" -p no:cacheprovider --color=no tests
 
+# The default scene runs at 6 m/s; until the air film lands (issue 3) the solver refuses speed > 0,
+# so the default run is its dry-contact (zero-speed) state.
+RUN_ARGS ?= --set operation.tape_speed=0
 run: setup
-	cd runs && mpirun -n $(NP) ../$(PY) run_full_width.py --out ../$(OUT)
+	cd runs && mpirun -n $(NP) ../$(PY) run_full_width.py --out ../$(OUT) $(RUN_ARGS)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

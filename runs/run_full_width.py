@@ -84,7 +84,7 @@ def main(argv=None) -> int:
 
 def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
-    if scene.operation.tape_speed > 0 or (scene.operation.roller_speed or 0) > 0:
+    if scene.operation.tape_speed > 0 or scene.roller_speed > 0:
         raise ValueError(
             f"operation.tape_speed = {scene.operation.tape_speed:g} m/s: the air film is not "
             "implemented yet, so only dry contact (speed 0) can be solved; "

@@ -117,9 +117,8 @@ class TapeProblem:
             lift = asperity_clearance(s.belt_wrap_pressure, s.contact.compliance,
                                       s.contact.engagement_height)
         L1, L2 = self.domain.tags.wrap_start, self.domain.tags.wrap_end
+        # zero at the supports x = 0, Lx, which lie outside the wrap
         self.w.interpolate(lambda x: lift / LENGTH_SCALE * ((x[0] >= L1) & (x[0] <= L2)))
-        fem.set_bc(compat.petsc_vec(self.w), self.bcs)
-        self.w.x.scatter_forward()
 
     def land_dofs(self) -> np.ndarray:
         """Local dof indices (owned and ghost) that lie on a land (edges included)."""

@@ -220,8 +220,10 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
-        roller = dataclasses.replace(r, wrap_start=start, wrap_end=end)
-        object.__setattr__(self, "roller", roller)
+        object.__setattr__(self, "roller", dataclasses.replace(r, wrap_start=start, wrap_end=end))
+        if self.operation.roller_speed is None:  # no slip: the roller turns with the tape
+            operation = dataclasses.replace(self.operation, roller_speed=self.operation.tape_speed)
+            object.__setattr__(self, "operation", operation)
 
     @property
     def tension_per_width(self) -> float:
@@ -235,8 +237,8 @@ class Scene:
 
     @property
     def roller_speed(self) -> float:
-        op = self.operation
-        return op.tape_speed if op.roller_speed is None else op.roller_speed
+        """Vr [m/s] (resolved: tape_speed unless set)."""
+        return self.operation.roller_speed
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every parameter in SI, table by table (for the summary)."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+from decimal import Decimal
 
 # quantity -> {unit spelling: factor to SI}
 UNITS: dict[str, dict[str, float]] = {
@@ -44,7 +45,9 @@ def to_si(key: str, value, quantity: str) -> float:
             allowed = ", ".join(repr(u) for u in table if u) or "no unit"
             raise ValueError(f"{key} = {value!r}: unit {unit!r} is not a unit of {quantity}; "
                              f"allowed: {allowed}")
-        out = float(number) * table[unit]
+        # Decimal product, then one rounding: "7.1 mm" == 7.1e-3 exactly (a float product
+        # gives 0.007099999999999999, which slips past checks such as wrap_end < length).
+        out = float(Decimal(number) * Decimal(repr(table[unit])))
     else:
         raise ValueError(f"{key} = {value!r}: expected a number or a string with a unit")
     if not math.isfinite(out):

@@ -1,0 +1,121 @@
+"""The user's entry point, run as a user would: under mpirun, on 1 and 2 ranks.
+
+These tests start their own MPI jobs, so they are skipped inside an MPI-launched pytest.
+"""
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "runs" / "run_full_width.py"
+COARSE = ["--set", "operation.tape_speed=0", "--set", "numerics.h_land_edge=30 um",
+          "--set", "numerics.h_land=75 um", "--set", "numerics.h_groove=200 um",
+          "--set", "numerics.h_wrap_line=150 um", "--set", "numerics.h_wrap=1 mm",
+          "--set", "numerics.h_free=1 mm"]
+
+pytestmark = [pytest.mark.serial_only,
+              pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI jobs")]
+
+
+def run(args, ranks=2, cwd=ROOT):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_btl_tcp_if_include="lo", OMPI_MCA_oob_tcp_if_include="lo",
+               OMPI_MCA_rmaps_base_oversubscribe="1",
+               PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe")
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, str(SCRIPT), *args]
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def two_rank_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("two")
+    proc = run([*COARSE, "--out", str(out)], ranks=2)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc
+
+
+def test_writes_summary_with_every_key(two_rank_run):
+    out, proc = two_rank_run
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("converged", "scene", "mesh", "solver", "belt_wrap_pressure_Pa", "traction_ratio",
+                "flying_height_m", "min_land_clearance_m", "air_overpressure_over_bwp_centre",
+                "contact_pressure_max_over_bwp", "force_balance_residual", "lands"):
+        assert key in summary
+    assert summary["converged"] is True and summary["mesh"]["ranks"] == 2
+    assert set(summary["mesh"]["dofs"]) == {"w", "p"}
+    for key in ("kind", "newton_iterations", "linear_iterations", "continuation_steps",
+                "snes_reason", "wall_time_s"):
+        assert key in summary["solver"]
+    assert summary["scene"]["operation"]["tape_speed"] == 0.0
+    assert summary["scene"]["numerics"]["h_land_edge"] == pytest.approx(30e-6)
+    assert summary["force_balance_residual"] < 1e-6
+    land = summary["lands"][len(summary["lands"]) // 2]
+    assert {"index", "y_min_m", "y_max_m", "contact_line_load_N_per_m", "air_line_load_N_per_m",
+            "contact_force_N", "air_force_N"} <= set(land)
+    assert "traction ratio" in proc.stdout
+
+
+def test_fields_open_with_h5py_and_xdmf(two_rank_run):
+    out, _ = two_rank_run
+    tree = ET.parse(out / "fields.xdmf")
+    names = {a.get("Name") for a in tree.iter("Attribute")}
+    assert {"w", "h", "pc", "pc_over_bwp"} <= names
+    with h5py.File(out / "fields.h5", "r") as h5:
+        for item in tree.iter("DataItem"):
+            if item.get("Format") == "HDF":
+                filename, path = item.text.strip().split(":")
+                assert filename == "fields.h5"
+                dims = tuple(int(d) for d in item.get("Dimensions").split())
+                assert h5[path].shape == dims
+        n_nodes = h5["Mesh/mesh/geometry"].shape[0]
+        values = [h5[item.text.strip().split(":")[1]][...] for item in tree.iter("DataItem")
+                  if item.text and "/Function/pc/" in item.text]
+        assert values and values[0].shape[0] == n_nodes
+        assert values[0].min() >= -1e-9 * values[0].max()  # round-off of the Q2 -> Q1 transfer
+    assert not list(out.glob("*.tmp*"))
+
+
+def test_one_and_two_ranks_agree(two_rank_run, tmp_path):
+    out2, _ = two_rank_run
+    proc = run([*COARSE, "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    one = json.loads((tmp_path / "summary.json").read_text())
+    two = json.loads((out2 / "summary.json").read_text())
+    for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m",
+                "contact_pressure_max_over_bwp"):
+        assert one[key] == pytest.approx(two[key], rel=1e-6, abs=1e-15), key
+    for a, b in zip(one["lands"], two["lands"]):
+        assert a["contact_line_load_N_per_m"] == pytest.approx(b["contact_line_load_N_per_m"], rel=1e-6)
+    assert one["mesh"]["dofs"] == two["mesh"]["dofs"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "operation.tape_speed=6"], ["operation.tape_speed", "air film"]),
+    (["--set", "tape.thicknes=7 um"], ["tape.thicknes", "unknown key"]),
+    (["--set", "roller.land_width=3 GPa"], ["roller.land_width", "unit"]),
+    (["--set", "operation.tape_speed=0", "--set", "roller.wrap_start=6 mm"], ["roller.wrap_start"]),
+    (["missing_scene.toml"], ["missing_scene.toml"]),
+])
+def test_bad_input_exits_nonzero_with_named_parameter(args, words, tmp_path):
+    proc = run([*args, "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2
+    for word in words:
+        assert word in proc.stderr
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_failed_solve_writes_no_results(tmp_path):
+    (tmp_path / "summary.json").write_text('{"converged": true}')  # a stale result
+    proc = run([*COARSE, "--out", str(tmp_path), "-steady_snes_max_it", "1"], ranks=2)
+    assert proc.returncode == 3
+    assert "DIVERGED" in proc.stderr and "steady_snes_monitor" in proc.stderr
+    assert not (tmp_path / "summary.json").exists()
+    assert not (tmp_path / "fields.xdmf").exists()
