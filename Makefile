@@ -53,9 +53,7 @@ test-serial: setup
 test-mpi: setup
 	mpirun -n 2 $(PY) -m pytest -q -m "not serial_only" -p no:cacheprovider --color=no tests
 
-# The default scene runs at 6 m/s; until the air film lands (issue 3) the solver refuses speed > 0,
-# so the default run is its dry-contact (zero-speed) state.
-RUN_ARGS ?= --set operation.tape_speed=0
+RUN_ARGS ?=
 run: setup
 	cd runs && mpirun -n $(NP) ../$(PY) run_full_width.py --out ../$(OUT) $(RUN_ARGS)
 

@@ -104,6 +104,11 @@ class FullWidthGeometry:
         _check_positive(self, ("length", "width", "land_width", "groove_width",
                                "wrap_start", "wrap_end"))
         _check_wrap(self)
+        _require(isinstance(self.grooved, bool), "grooved", self.grooved,
+                 "must be True or False", unit="")
+        if not self.grooved:  # a smooth roller: one land over the whole width
+            _check_sizes(self, self.width, None)
+            return
         _require(self.land_width < self.width, "land_width", self.land_width,
                  f"must be < width = {self.width:g} m")
         pitch = self.land_width + self.groove_width
@@ -115,9 +120,7 @@ class FullWidthGeometry:
             o = self.pattern_offset
             ok = isinstance(o, (int, float)) and math.isfinite(o) and 0.0 <= o < self.width
             _require(ok, "pattern_offset", o, f"must be None or in [0, width = {self.width:g} m)")
-        _require(isinstance(self.grooved, bool), "grooved", self.grooved,
-                 "must be True or False", unit="")
-        _check_sizes(self, self.land_width, self.groove_width if self.grooved else None)
+        _check_sizes(self, self.land_width, self.groove_width)
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""

@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
-"""Run one groovefoil scene and write its fields and summary.
+"""Run one groovefoil scene and write its fields, cross-sections and summary.
 
     mpirun -n 2 python run_full_width.py [SCENE.toml] [--out DIR] [--set table.key=value ...]
                                          [PETSc options, e.g. -steady_snes_monitor]
 
 With no scene it runs the default: the Ch. 4 full-width case of Table 4.1,
 (2LL, 2LG) = (300, 500) um, T = 0.7 N, 6 m/s. Writes DIR/fields.xdmf (+ .h5) with w, h, pc and
-pc/BWP, and DIR/summary.json. Exit status: 0 converged, 2 bad input, 3 solver failure.
+pc/BWP (and p - pa, (p - pa)/BWP at speed), DIR/lateral_wrap_centre.csv and
+DIR/longitudinal_centre_land.csv, and DIR/summary.json.
+Exit status: 0 converged, 2 bad input, 3 solver failure.
 """
 from __future__ import annotations
 
@@ -53,7 +55,7 @@ def main(argv=None) -> int:
 
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary
-    from solver.pipeline import solve_steady, summary
+    from solver.pipeline import flying_point, solve_steady, summary
     from solver.scene import SceneError, load_scene
 
     comm = MPI.COMM_WORLD
@@ -76,7 +78,7 @@ def main(argv=None) -> int:
         return 2
     figures = summary(result)
     if scene.output.fields:
-        write_fields(result.problem, result.data, out_dir)
+        write_fields(result.problem, result.data, out_dir, flying_point(result))
     write_summary(figures, out_dir, comm)
     report(figures, out_dir, say)
     return 0
@@ -84,11 +86,6 @@ def main(argv=None) -> int:
 
 def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
-    if scene.operation.tape_speed > 0 or scene.roller_speed > 0:
-        raise ValueError(
-            f"operation.tape_speed = {scene.operation.tape_speed:g} m/s: the air film is not "
-            "implemented yet, so only dry contact (speed 0) can be solved; "
-            "run with --set operation.tape_speed=0")
     if scene.analysis.kind != "steady":
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: only 'steady' is implemented")
 

@@ -19,6 +19,19 @@ def functionspace(mesh, family: str, degree: int, shape: tuple[int, ...] | None 
     return fem.FunctionSpace(mesh, (family, degree) if shape is None else (family, degree, shape[0]))
 
 
+def mixed_space(mesh, parts: list[tuple[str, int]]):
+    """A mixed space of scalar Lagrange-type parts, e.g. [("Lagrange", 2), ("Lagrange", 1)]."""
+    if hasattr(fem, "functionspace"):
+        import basix.ufl
+        cell = mesh.basix_cell()
+        return fem.functionspace(mesh, basix.ufl.mixed_element(
+            [basix.ufl.element(family, cell, degree) for family, degree in parts]))
+    import ufl
+    cell = mesh.ufl_cell()
+    return fem.FunctionSpace(mesh, ufl.MixedElement(
+        [ufl.FiniteElement(family, cell, degree) for family, degree in parts]))
+
+
 def petsc_vec(u: fem.Function):
     """The PETSc vector wrapping a Function's values (``u.x.petsc_vec`` / ``u.vector``)."""
     return u.x.petsc_vec if hasattr(u.x, "petsc_vec") else u.vector

@@ -31,6 +31,7 @@ class Owned:
     land: np.ndarray       # land number of the dof, -1 off the lands
     contact: np.ndarray    # nodal contact force [N] (law + VI reaction)
     reaction: np.ndarray   # the VI reaction part of it [N] (zero without a VI)
+    air: np.ndarray        # nodal air force, integral of (p - pa) phi_i [N]
     area: np.ndarray       # lumped nodal area [m^2]
     dirichlet: np.ndarray  # bool
 
@@ -61,17 +62,18 @@ def owned_data(problem) -> Owned:
     v = ufl.TestFunction(problem.V)
     area = _assemble_owned(v * ufl.dx(domain=problem.domain.mesh))
     dirichlet = np.zeros(n, dtype=bool)
-    for bc in problem.bcs:
-        dofs = bc.dof_indices()[0]
-        dirichlet[dofs[dofs < n]] = True
+    dirichlet[problem.support_dofs[problem.support_dofs < n]] = True
     dxq = ufl.dx(domain=problem.domain.mesh,
                  metadata={"quadrature_degree": scene.numerics.quadrature_degree})
     contact = _assemble_owned(problem.contact_pressure() * v * dxq)
     reaction = np.zeros(n)
     if problem.rigid:  # the VI reaction: the residual at the active land nodes
-        reaction = _assemble_owned(problem.residual_ufl) * problem.scene.belt_wrap_pressure
+        reaction = _assemble_owned(problem.shell_residual_ufl) * problem.scene.belt_wrap_pressure
         reaction[(land < 0) | dirichlet] = 0.0
-    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, area,
+    air = np.zeros(n)
+    if problem.with_air:
+        air = _assemble_owned(problem.scene.belt_wrap_pressure * problem.p * v * dxq)
+    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, air, area,
                  dirichlet)
 
 
@@ -108,9 +110,9 @@ def land_loads(problem, data: Owned) -> list[LandLoads]:
     out = []
     for k, (_, y0, y1) in enumerate(problem.domain.lands):
         on = data.land == k
-        line = comm.allreduce(float(np.sum(data.contact[on] * g[on])), op=MPI.SUM)
-        force = comm.allreduce(float(np.sum(data.contact[on] * chi[on])), op=MPI.SUM)
-        out.append(LandLoads(k, y0, y1, line, 0.0, force, 0.0))
+        sums = [float(np.sum(f[on] * wt[on])) for f in (data.contact, data.air) for wt in (g, chi)]
+        line, force, air_line, air_force = comm.allreduce(np.array(sums), op=MPI.SUM)
+        out.append(LandLoads(k, y0, y1, line, air_line, force, air_force))
     return out
 
 
@@ -146,13 +148,28 @@ class ForceBalance:
 def force_balance(problem, data: Owned) -> ForceBalance:
     comm, c, d = problem.domain.comm, problem.c, problem.domain
     bwp = problem.scene.belt_wrap_pressure
-    raw = _assemble_owned(problem.residual_ufl) * bwp  # [N], no BC modification
+    raw = _assemble_owned(problem.shell_residual_ufl) * bwp  # [N], no BC modification
     supports = comm.allreduce(float(raw[data.dirichlet].sum()), op=MPI.SUM)
     hoop_form = fem.form(c["Ds"] * d.wrap * c["W"] * problem.w * ufl.dx(domain=d.mesh))
     hoop = comm.allreduce(fem.assemble_scalar(hoop_form), op=MPI.SUM)
     area = comm.allreduce(fem.assemble_scalar(fem.form(d.wrap * ufl.dx(domain=d.mesh))), op=MPI.SUM)
     contact = comm.allreduce(float(data.contact.sum()), op=MPI.SUM)
-    return ForceBalance(bwp * area, contact, 0.0, -hoop, supports)
+    air = comm.allreduce(float(data.air.sum()), op=MPI.SUM)
+    return ForceBalance(bwp * area, contact, air, -hoop, supports)
+
+
+def centre_line_overpressure(problem) -> float:
+    """max over the wrap-centre line of (p - pa) / BWP (0 without air), from the Q1 nodes of the
+    node column nearest the wrap centre."""
+    if not problem.with_air:
+        return 0.0
+    comm, t = problem.domain.comm, problem.domain.tags
+    n = problem.Q.dofmap.index_map.size_local
+    x = problem.Q.tabulate_dof_coordinates()[:n, 0]
+    centre = 0.5 * (t.wrap_start + t.wrap_end)
+    gaps = comm.allgather(np.abs(x - centre).min(initial=np.inf))
+    column = np.abs(np.abs(x - centre) - min(gaps)) < 1e-12
+    return comm.allreduce(float(problem.p.x.array[:n][column].max(initial=-np.inf)), op=MPI.MAX)
 
 
 def nodal_contact_pressure(problem, data: Owned) -> np.ndarray:

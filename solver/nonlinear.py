@@ -82,10 +82,10 @@ class SteadySolver:
         self.snes = snes
 
     def _update(self, x):
-        u = compat.petsc_vec(self.problem.w)
+        u = compat.petsc_vec(self.problem.u)
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
         x.copy(u)
-        self.problem.w.x.scatter_forward()
+        self.problem.u.x.scatter_forward()
 
     def _F(self, snes, x, b):
         self._update(x)
@@ -103,25 +103,25 @@ class SteadySolver:
         fem_petsc.assemble_matrix(A, self.problem.jacobian, self.problem.bcs)
         A.assemble()
 
-    def solve(self, what: str = "steady solve", rtol: float | None = None) -> SolveInfo:
+    def solve(self, what: str = "steady solve", rtol: float | None = None,
+              max_it: int | None = None) -> SolveInfo:
         """Solve from the problem's current state; raise SolverError if SNES fails.
 
-        ``rtol`` loosens the relative tolerance for this solve only (continuation steps)."""
-        if rtol is not None:
-            saved = self.snes.getTolerances()
-            self.snes.setTolerances(rtol=rtol)
+        ``rtol`` and ``max_it`` change the tolerances for this solve only (continuation steps)."""
+        saved = self.snes.getTolerances()
+        self.snes.setTolerances(rtol=rtol or saved[0], max_it=max_it or saved[3])
         try:
             return self._solve(what)
         finally:
-            if rtol is not None:
-                self.snes.setTolerances(*saved)
+            self.snes.setTolerances(*saved)
 
     def _solve(self, what: str) -> SolveInfo:
-        compat.petsc_vec(self.problem.w).copy(self.x)
+        compat.petsc_vec(self.problem.u).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)
         wall = time.perf_counter() - start
         self._update(self.x)
+        self.problem.sync()
         reason = self.snes.getConvergedReason()
         info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
                          self.snes.getLinearSolveIterations(), wall)

@@ -14,16 +14,18 @@ from dolfinx import fem
 from dolfinx.io import XDMFFile
 
 from solver import compat
+from solver import metrics
 from solver.metrics import nodal_contact_pressure
 
 FIELD_FILES = ("fields.xdmf", "fields.h5")
+CSV_FILES = ("lateral_wrap_centre.csv", "longitudinal_centre_land.csv")
 
 
 def remove_stale(out_dir: Path, comm) -> None:
     """Delete results of an earlier run in ``out_dir`` before a new solve starts."""
     if comm.rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for name in FIELD_FILES + ("summary.json",):
+        for name in FIELD_FILES + CSV_FILES + ("summary.json",):
             (out_dir / name).unlink(missing_ok=True)
     comm.barrier()
 
@@ -38,8 +40,10 @@ def _nodal_field(V1, values_q: np.ndarray, Vq, name: str) -> fem.Function:
     return f1
 
 
-def write_fields(problem, data, out_dir: Path) -> None:
-    """Write w [m], h [m], pc [Pa] and pc/BWP to ``fields.xdmf``/``fields.h5``."""
+def write_fields(problem, data, out_dir: Path, centre_point: tuple[float, float]) -> None:
+    """Write w [m], h [m], pc [Pa], pc/BWP and (with air) p - pa [Pa] and (p - pa)/BWP to
+    ``fields.xdmf``/``fields.h5``, and their lateral cross-section at the wrap centre and
+    longitudinal one along the centre land through ``centre_point`` (x, y) as CSV."""
     mesh, comm = problem.domain.mesh, problem.domain.comm
     V1 = compat.functionspace(mesh, "Lagrange", 1)
     bwp = problem.scene.belt_wrap_pressure
@@ -50,6 +54,9 @@ def write_fields(problem, data, out_dir: Path) -> None:
         _nodal_field(V1, pc, problem.V, "pc"),
         _nodal_field(V1, pc / bwp, problem.V, "pc_over_bwp"),
     ]
+    if problem.with_air:
+        fields += [_pressure_field(V1, problem.p, bwp, "p_minus_pa"),
+                   _pressure_field(V1, problem.p, 1.0, "p_over_bwp")]
     tmp = out_dir / "fields.tmp.xdmf"
     with XDMFFile(comm, str(tmp), "w") as xdmf:
         xdmf.write_mesh(mesh)
@@ -62,6 +69,31 @@ def write_fields(problem, data, out_dir: Path) -> None:
         _atomic_text(out_dir / "fields.xdmf", text)
         (out_dir / "fields.tmp.xdmf").unlink()
     comm.barrier()
+    tags = problem.domain.tags
+    x_c, y_c = centre_point
+    write_cross_section(fields, np.column_stack([np.full(tags.y_nodes.size, x_c), tags.y_nodes]),
+                        out_dir / "lateral_wrap_centre.csv", comm)
+    write_cross_section(fields, np.column_stack([tags.x_nodes, np.full(tags.x_nodes.size, y_c)]),
+                        out_dir / "longitudinal_centre_land.csv", comm)
+
+
+def write_cross_section(fields, points: np.ndarray, path: Path, comm) -> None:
+    """Values of the (degree-1) fields at (n, 2) points, one CSV row per point (rank 0)."""
+    columns = [metrics.point_values(f, points) for f in fields]
+    if comm.rank == 0:
+        header = "x_m,y_m," + ",".join(f.name for f in fields)
+        table = np.column_stack([points, *columns])
+        tmp = path.with_suffix(".csv.tmp")
+        np.savetxt(tmp, table, delimiter=",", header=header, comments="", fmt="%.9e")
+        os.replace(tmp, path)
+    comm.barrier()
+
+
+def _pressure_field(V1, p_hat: fem.Function, factor: float, name: str) -> fem.Function:
+    f = fem.Function(V1, name=name)
+    f.interpolate(p_hat)
+    f.x.array[:] *= factor
+    return f
 
 
 def _atomic_text(path: Path, text: str) -> None:

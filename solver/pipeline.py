@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import resource
 import time
 from dataclasses import dataclass
 
@@ -9,10 +10,10 @@ import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
-from solver import compat, metrics
+from solver import compat, continuation, metrics
+from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params
-from solver.contact import PENALTY_DEPTHS
-from solver.nonlinear import VI_PREFIX, SolveInfo, SteadySolver
+from solver.nonlinear import SolveInfo
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -33,28 +34,9 @@ def solve_steady(scene: Scene, comm) -> SteadyResult:
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
     problem.initial_guess()
-    info = _solve(problem, scene)
+    info = continuation.solve(problem, scene)
     data = metrics.owned_data(problem)
     return SteadyResult(scene, domain, problem, info, data, time.perf_counter() - start)
-
-
-def _solve(problem: TapeProblem, scene: Scene) -> SolveInfo:
-    """Newton; for rigid contact a penalty continuation, then optionally the VI (solver.contact)."""
-    n = scene.numerics
-    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
-    if not problem.rigid:
-        return solver.solve()
-    steps = []
-    for depth in PENALTY_DEPTHS:
-        problem.set_penalty_depth(depth)
-        steps.append(solver.solve(f"rigid contact, penalty step delta = {depth:g} m", rtol=1e-6))
-    steps[-1] = solver.solve(f"rigid contact, penalty step delta = {PENALTY_DEPTHS[-1]:g} m")
-    if n.rigid_vi:
-        vi = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, prefix=VI_PREFIX, vi=True)
-        steps.append(vi.solve("rigid contact, variational inequality"))
-    return SolveInfo(True, steps[-1].reason, steps[-1].reason_name,
-                     sum(s.newton_iterations for s in steps), sum(s.linear_iterations for s in steps),
-                     sum(s.wall_time_s for s in steps), continuation_steps=len(steps) - 1)
 
 
 def contact_area(result: SteadyResult) -> float:
@@ -91,24 +73,28 @@ def summary(result: SteadyResult) -> dict:
         "converged": bool(info.converged),
         "scene": result.scene.to_dict(),
         "mesh": {"cells": d.mesh.topology.index_map(2).size_global,
-                 "dofs": {"w": imap.size_global * p.V.dofmap.index_map_bs, "p": 0},
+                 "dofs": {"w": imap.size_global * p.V.dofmap.index_map_bs,
+                          "p": _free_pressure_dofs(p)},
                  "ranks": comm.size},
         "solver": {"kind": result.scene.analysis.kind, "contact_model": result.scene.contact.model,
                    "newton_iterations": info.newton_iterations,
                    "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
-                   "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s},
+                   "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
+                   "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),
+                   "peak_rss_MB_all_ranks": _peak_rss_mb(comm, MPI.SUM)},
         "belt_wrap_pressure_Pa": bwp,
         "traction_ratio": traction,
         "flying_height_m": h_f,
         "flying_height_point_m": [x_f, y_f],
         "min_land_clearance_m": h_min,
         "max_penetration_m": max(0.0, -h_min),
-        "air_overpressure_over_bwp_centre": 0.0,
+        "air_overpressure_over_bwp_centre": metrics.centre_line_overpressure(p),
         "contact_pressure_max_over_bwp": pc_max / bwp,
         "force_balance_residual": balance.residual,
         "force_balance_N": dataclasses.asdict(balance),
         "lands": [dataclasses.asdict(land) for land in lands],
+        "dry_contact_closed_form": _closed_form(result.scene),
     }
 
 
@@ -121,3 +107,30 @@ def _clearance_function(problem) -> fem.Function:
 def _max_contact_pressure(result: SteadyResult) -> float:
     local = metrics.nodal_contact_pressure(result.problem, result.data)
     return result.domain.comm.allreduce(float(local.max(initial=0.0)), op=MPI.MAX)
+
+
+def _free_pressure_dofs(problem) -> int:
+    """Pressure unknowns that are not known (ambient) a priori."""
+    if not problem.with_air:
+        return 0
+    _, owned_known = problem.bcs[-1].dof_indices()
+    known = problem.domain.comm.allreduce(int(owned_known), op=MPI.SUM)
+    return problem.Q.dofmap.index_map.size_global - known
+
+
+def _peak_rss_mb(comm, op) -> float:
+    """Peak resident memory of this process so far [MB], reduced with ``op``."""
+    return comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=op)
+
+
+def _closed_form(scene: Scene) -> dict | None:
+    """The Ch. 3 closed form of the same roller (what interior lands approach at speed 0 with
+    rigid contact); None for a smooth roller."""
+    if not scene.roller.grooved:
+        return None
+    t, r = scene.tape, scene.roller
+    exact = dry_contact(t.youngs_modulus, t.poisson_ratio, t.thickness, r.radius,
+                        scene.operation.tension, t.width, r.land_width, r.groove_width)
+    return {"state": exact.state, "land_line_load_N_per_m": exact.land_line_load,
+            "corner_force_N_per_m": exact.corner_force, "inner_force_N_per_m": exact.inner_force,
+            "half_patch_width_m": exact.half_patch_width}

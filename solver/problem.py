@@ -1,8 +1,12 @@
-"""The steady tape problem on a Domain: shell + contact (+ air, later), its BCs and bounds.
+"""The steady tape problem on a Domain: shell + contact (+ air), its BCs and bounds.
 
-Scaling (the one place it is stated): the unknown is w_hat = w / LENGTH_SCALE (w in um) and the
-residual is divided by the belt-wrap pressure BWP, so Jacobian entries are O(cell area) whatever
-the tension. Every physical parameter is a ``fem.Constant`` so sweeps do not recompile.
+Without air the unknown is the deflection alone; with air it is the pair (w, p) in one mixed
+space (Q2 deflection, Q1 pressure), solved monolithically.
+
+Scaling (the one place it is stated): the unknowns are w_hat = w / LENGTH_SCALE (w in um) and
+p_hat = (p - pa) / BWP; the shell residual is divided by BWP and the Reynolds residual by
+6 mu U LENGTH_SCALE / Lx (U the target speed sum), so both are O(cell area) whatever the tension
+and speed. Every physical parameter is a ``fem.Constant`` so sweeps do not recompile.
 """
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ from petsc4py import PETSc
 
 from geometry import tags as gtags
 from solver import compat
+from solver.air import reynolds_form
 from solver.contact import (PENALTY_DEPTHS, PENALTY_PRESSURE, asperity_clearance, asperity_pressure,
                             guide_recess, penalty_clearance, penalty_pressure)
 from solver.mesh import Domain
@@ -28,22 +33,52 @@ def _const(mesh, value: float) -> fem.Constant:
 
 
 class TapeProblem:
-    """Residual, Jacobian, boundary conditions and contact bounds of the steady dry tape."""
+    """Residual, Jacobian, boundary conditions and contact bounds of the steady tape.
 
-    def __init__(self, domain: Domain, scene: Scene):
+    ``u`` is the unknown Function (the deflection, or the mixed (w, p) pair with air); ``w``
+    (on ``V``) and ``p`` (on ``Q``, with air) are copies of its parts for post-processing,
+    refreshed by :meth:`sync`. ``shell_residual_ufl`` is the shell residual tested on ``V``.
+    """
+
+    def __init__(self, domain: Domain, scene: Scene, air: bool | None = None):
         self.domain, self.scene = domain, scene
         mesh = domain.mesh
-        self.V = compat.functionspace(mesh, "Lagrange", scene.numerics.degree)
-        self.w = fem.Function(self.V, name="w_hat")
-        self.c = self._constants(mesh)
+        self.with_air = (scene.operation.tape_speed + scene.roller_speed > 0) if air is None else air
         self.rigid = scene.contact.model == "rigid"
+        self.c = self._constants(mesh)
         self.x = ufl.SpatialCoordinate(mesh)
         self.recess = guide_recess(self.x[0], domain.tags.wrap_start, domain.tags.wrap_end,
                                    scene.roller.radius)
-        self.bcs = self._supports()
-        self.residual_ufl = self._residual()
+        self._spaces(mesh)
+        self.bcs, self.support_dofs = self._supports()
+        if self.with_air:
+            self.bcs.append(self._ambient_pressure())
+        v = ufl.TestFunctions(self.W) if self.with_air else (ufl.TestFunction(self.W), None)
+        self.residual_ufl = self._residual(self.w_hat, self.p_hat, *v)
         self.residual = fem.form(self.residual_ufl)
-        self.jacobian = fem.form(ufl.derivative(self.residual_ufl, self.w, ufl.TrialFunction(self.V)))
+        self.jacobian = fem.form(ufl.derivative(self.residual_ufl, self.u, ufl.TrialFunction(self.W)))
+        p_post = self.p if self.with_air else None
+        self.shell_residual_ufl = self._residual(self.w, p_post, ufl.TestFunction(self.V), None)
+
+    def _spaces(self, mesh) -> None:
+        degree = self.scene.numerics.degree
+        if not self.with_air:
+            self.W = self.V = compat.functionspace(mesh, "Lagrange", degree)
+            self.u = self.w = fem.Function(self.V, name="w_hat")
+            self.w_hat, self.p_hat = self.u, None
+            return
+        self.W = compat.mixed_space(mesh, [("Lagrange", degree), ("Lagrange", 1)])
+        self.u = fem.Function(self.W)
+        self.w_hat, self.p_hat = ufl.split(self.u)
+        self.V, self.w_map = self.W.sub(0).collapse()
+        self.Q, self.p_map = self.W.sub(1).collapse()
+        self.w, self.p = fem.Function(self.V, name="w_hat"), fem.Function(self.Q, name="p_hat")
+
+    def sync(self) -> None:
+        """Copy the parts of the mixed unknown into ``w`` and ``p`` (no-op without air)."""
+        if self.with_air:
+            self.w.x.array[:] = self.u.x.array[self.w_map]
+            self.p.x.array[:] = self.u.x.array[self.p_map]
 
     # -- set-up ---------------------------------------------------------------------------
     def _constants(self, mesh) -> dict[str, fem.Constant]:
@@ -51,30 +86,58 @@ class TapeProblem:
         nu = t.poisson_ratio
         values = dict(
             D=t.bending_rigidity, nu=nu,
-            Ds=t.youngs_modulus * t.thickness / (s.roller.radius**2 * (1 - nu**2)),
+            Ds=t.youngs_modulus * t.thickness / (s.roller.radius**2 * (1 - nu**2))
+            * float(s.analysis.hoop_stiffness),
             tension_eff=s.tension_per_width - t.mass_per_area * s.operation.tape_speed**2,
             bwp=s.belt_wrap_pressure, P0=s.contact.compliance, sigma=s.contact.engagement_height,
             P_pen=PENALTY_PRESSURE, delta=PENALTY_DEPTHS[0],
             alpha=s.numerics.penalty * (s.numerics.degree - 1) * s.numerics.degree / 2,
-            W=LENGTH_SCALE, scale=1.0 / s.belt_wrap_pressure)
+            W=LENGTH_SCALE, scale=1.0 / s.belt_wrap_pressure,
+            mu=s.air.viscosity, lam=s.air.mean_free_path, pa=s.air.ambient_pressure,
+            h_floor=s.air.film_floor, U=s.operation.tape_speed + s.roller_speed,
+            air_scale=t.length / (6 * s.air.viscosity * max(s.operation.tape_speed + s.roller_speed, 1e-3)
+                                  * LENGTH_SCALE))
         return {k: _const(mesh, v) for k, v in values.items()}
 
-    def _supports(self) -> list:
+    def set_speed(self, fraction: float) -> None:
+        """Run at ``fraction`` of the scene's tape and roller speeds (a continuation step)."""
+        s = self.scene
+        vt, vr = fraction * s.operation.tape_speed, fraction * s.roller_speed
+        self.c["U"].value = vt + vr
+        self.c["tension_eff"].value = s.tension_per_width - s.tape.mass_per_area * vt**2
+
+    def _supports(self) -> tuple[list, np.ndarray]:
+        """w = 0 at x = 0, Lx; returns the BCs and the support dofs in V's local numbering."""
         ft, fdim = self.domain.facet_tags, self.domain.mesh.topology.dim - 1
         facets = np.concatenate([ft.indices[ft.values == tag]
                                  for tag in (gtags.SUPPORT_IN, gtags.SUPPORT_OUT)])
-        dofs = fem.locate_dofs_topological(self.V, fdim, facets)
-        return [fem.dirichletbc(PETSc.ScalarType(0), dofs, self.V)]
+        if not self.with_air:
+            dofs = fem.locate_dofs_topological(self.V, fdim, facets)
+            return [fem.dirichletbc(PETSc.ScalarType(0), dofs, self.V)], dofs
+        dofs = fem.locate_dofs_topological((self.W.sub(0), self.V), fdim, facets)
+        return [fem.dirichletbc(fem.Function(self.V), dofs, self.W.sub(0))], dofs[1]
+
+    def _ambient_pressure(self):
+        """p = pa wherever the pressure is known: grooves, land edges, tape edges."""
+        lands = np.array([(y0, y1) for _, y0, y1 in self.domain.lands])
+        length, tol = self.domain.tags.length, 1e-9
+
+        def known(x):
+            inside = ((x[1][:, None] > lands[:, 0] + tol) & (x[1][:, None] < lands[:, 1] - tol)).any(axis=1)
+            return ~inside | (x[0] < tol) | (x[0] > length - tol)
+
+        dofs = fem.locate_dofs_geometrical((self.W.sub(1), self.Q), known)
+        return fem.dirichletbc(fem.Function(self.Q), dofs, self.W.sub(1))
 
     def clearance(self, w_hat=None):
         """UFL clearance to the land plane h = w + delta_x [m]."""
-        w_hat = self.w if w_hat is None else w_hat
+        w_hat = self.w_hat if w_hat is None else w_hat
         return self.c["W"] * w_hat + self.recess
 
-    def contact_pressure(self):
+    def contact_pressure(self, w_hat=None):
         """UFL contact pressure on the lands [Pa]: the asperity law, or for the rigid model the
         penalty law that starts its VI (zero at a VI solution, where h >= 0 at the nodes)."""
-        h, c = self.clearance(), self.c
+        h, c = self.clearance(w_hat), self.c
         if self.rigid:
             return self.domain.land * penalty_pressure(h, c["P_pen"], c["delta"])
         return self.domain.land * asperity_pressure(h, c["P0"], c["sigma"])
@@ -95,17 +158,23 @@ class TapeProblem:
         ds_sym = ds((gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)) if has_sym else None
         return dx, dxq, dS, ds_sym
 
-    def _residual(self):
+    def _residual(self, w_hat, p_hat, v, q):
+        """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation."""
         c, d = self.c, self.domain
-        v = ufl.TestFunction(self.V)
         dx, dxq, dS, ds_sym = self._measures()
         hx, hy = d.cell_sizes()
         n = ufl.FacetNormal(d.mesh)
-        w = c["W"] * self.w
+        w = c["W"] * w_hat
         form = bending_form(w, v, c["D"], c["nu"], c["alpha"], n, hx, hy, dx, dS, ds_sym)
         form += membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
-        form += c["bwp"] * d.wrap * v * dx - self.contact_pressure() * v * dxq
-        return c["scale"] * form
+        form += c["bwp"] * d.wrap * v * dx - self.contact_pressure(w_hat) * v * dxq
+        if p_hat is not None:
+            form -= c["bwp"] * p_hat * v * dxq
+        form = c["scale"] * form
+        if q is not None:
+            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxq, d.land)
+            form += c["air_scale"] * air
+        return form
 
     # -- state ----------------------------------------------------------------------------
     def initial_guess(self):
@@ -117,8 +186,11 @@ class TapeProblem:
             lift = asperity_clearance(s.belt_wrap_pressure, s.contact.compliance,
                                       s.contact.engagement_height)
         L1, L2 = self.domain.tags.wrap_start, self.domain.tags.wrap_end
-        # zero at the supports x = 0, Lx, which lie outside the wrap
-        self.w.interpolate(lambda x: lift / LENGTH_SCALE * ((x[0] >= L1) & (x[0] <= L2)))
+        # zero at the supports x = 0, Lx, which lie outside the wrap; ambient pressure
+        target = self.u.sub(0) if self.with_air else self.u
+        target.interpolate(lambda x: lift / LENGTH_SCALE * ((x[0] >= L1) & (x[0] <= L2)))
+        self.u.x.scatter_forward()
+        self.sync()
 
     def land_dofs(self) -> np.ndarray:
         """Local dof indices (owned and ghost) that lie on a land (edges included)."""

@@ -146,6 +146,8 @@ class Air(_Params):
     ambient_pressure: float = _q(101.3e3, "pressure", gt=0, doc="pa [Pa]")
     slip: str = _choice("pressure-dependent", ("pressure-dependent", "ambient", "none"))
     compressible: bool = _flag(True)
+    film_floor: float = _q(10e-9, "length", gt=0, doc="floor of the film thickness in the "
+                                                       "Reynolds coefficients [m]")
 
 
 @dataclass(frozen=True)
@@ -162,6 +164,8 @@ class Analysis(_Params):
     table = "analysis"
     domain: str = _choice("full-width", ("full-width", "single-land"))
     kind: str = _choice("steady", ("steady", "transient"))
+    hoop_stiffness: bool = _flag(True, "false: drop the shell's hoop stiffness Ds (the classical "
+                                       "foil-bearing limit, for verification)")
 
 
 @dataclass(frozen=True)

@@ -98,7 +98,8 @@ def test_one_and_two_ranks_agree(two_rank_run, tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--set", "operation.tape_speed=6"], ["operation.tape_speed", "air film"]),
+    (["--set", "analysis.kind=transient"], ["analysis.kind", "steady"]),
+    (["--set", "air.slip=maybe"], ["air.slip", "pressure-dependent"]),
     (["--set", "tape.thicknes=7 um"], ["tape.thicknes", "unknown key"]),
     (["--set", "roller.land_width=3 GPa"], ["roller.land_width", "unit"]),
     (["--set", "operation.tape_speed=0", "--set", "roller.wrap_start=6 mm"], ["roller.wrap_start"]),

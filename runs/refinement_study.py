@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Mesh refinement on a scene: the summary figures against the mesh size, observed order and an
+error estimate for the default mesh (Richardson extrapolation from the finest three levels).
+
+    mpirun -n 2 python refinement_study.py [SCENE.toml] [--factors 2 1.414 1 0.707] [--set ...]
+
+Every mesh size of [numerics] (h_land_edge, h_land, h_groove, h_wrap_line, h_wrap, h_free) is
+multiplied by the factor; factor 1 is the scene's own mesh. Recorded output for the default
+scene: runs/recorded/refinement_default.txt.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+from mpi4py import MPI
+
+from solver.pipeline import solve_steady, summary
+from solver.scene import load_scene
+
+SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
+FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
+
+
+def level(path, overrides, factor):
+    base = load_scene(path, overrides)
+    sizes = [f"numerics.{k}={getattr(base.numerics, k) * factor!r}" for k in SIZES]
+    start = time.perf_counter()
+    figures = summary(solve_steady(load_scene(path, overrides + sizes), MPI.COMM_WORLD))
+    return figures, time.perf_counter() - start
+
+
+def richardson(values, ratio):
+    """(order, extrapolated value) from three values on meshes refined by ``ratio``."""
+    f1, f2, f3 = values  # coarse -> fine
+    if (f2 - f3) == 0 or (f1 - f2) / (f2 - f3) <= 0:
+        return float("nan"), f3
+    order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+    return order, f3 + (f3 - f2) / (ratio**order - 1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("scene", nargs="?")
+    parser.add_argument("--factors", type=float, nargs="+", default=[2.0, 1.414, 1.0, 0.707])
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    args = parser.parse_args()
+    say = print if MPI.COMM_WORLD.rank == 0 else (lambda *a: None)
+    rows = []
+    say("| factor | h_land_edge um | cells | dofs w + p | traction ratio | flying height nm | (p-pa)/BWP centre | time s |")
+    say("|---|---|---|---|---|---|---|---|")
+    for factor in args.factors:
+        f, t = level(args.scene, args.overrides, factor)
+        rows.append(f)
+        say(f"| {factor:g} | {1e6 * f['scene']['numerics']['h_land_edge']:.1f} | {f['mesh']['cells']} "
+            f"| {f['mesh']['dofs']['w']} + {f['mesh']['dofs']['p']} | {f['traction_ratio']:.4f} "
+            f"| {1e9 * f['flying_height_m']:.1f} | {f['air_overpressure_over_bwp_centre']:.4f} | {t:.1f} |")
+    if len(rows) >= 3:
+        ratio = args.factors[-2] / args.factors[-1]
+        say(f"\nRichardson from the finest three levels (refinement ratio {ratio:.3f}):")
+        for key in FIGURES:
+            order, extrapolated = richardson([r[key] for r in rows[-3:]], ratio)
+            default = next((r[key] for r, fac in zip(rows, args.factors) if fac == 1.0), float("nan"))
+            say(f"- {key}: observed order {order:.2f}, extrapolated {extrapolated:.6g}, "
+                f"default mesh {default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
+
+
+if __name__ == "__main__":
+    main()

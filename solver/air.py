@@ -1,0 +1,54 @@
+"""UFL for the air film: the steady Reynolds equation with first-order slip (PHYSICS.md, Eq. 2.4.17).
+
+    div( rho (h^3 + 6 lam h^2) grad p ) = 6 mu U d(rho h)/dx,     U = Vt + Vr,
+
+with rho = p / pa (compressible, isothermal) or 1 (``air.compressible = false``), and the slip
+length lam = lam_a pa / p ("pressure-dependent", the default), lam_a ("ambient", the text) or 0
+("none"). The film coefficient uses a smoothed max(h, h_floor) so that it stays positive where
+the tape touches (h tiny or negative): h_eff = (h + h_f + sqrt((h - h_f)^2 + h_f^2)) / 2.
+
+The convective term makes the equation for p advection-dominated at the scenes' bearing numbers
+(cell Peclet numbers of 1-10 along x): SUPG along x stabilises it, with the advective velocity
+b = 6 mu U h / pa of the compressible form and tau = min(hx^2 / (12 K), hx / (2 b)), the doubly
+asymptotic approximation of (hx / 2b)(coth Pe - 1/Pe).
+
+The unknown is p_hat = (p - pa) / BWP; grooves and tape edges are Dirichlet p_hat = 0.
+"""
+from __future__ import annotations
+
+import ufl
+
+
+def film_thickness(h, floor):
+    """Smoothed max(h, floor) [m]."""
+    return 0.5 * (h + floor + ufl.sqrt((h - floor) ** 2 + floor**2))
+
+
+def slip_length(p, air, c):
+    """Molecular mean free path entering the first-order slip term [m]."""
+    if air.slip == "none":
+        return 0.0
+    if air.slip == "ambient":
+        return c["lam"]
+    return c["lam"] * c["pa"] / p
+
+
+def reynolds_form(p_hat, q, h, air, c, hx, dx, where=1.0):
+    """Steady Reynolds residual (SI, before scaling), tested with q, SUPG-stabilised along x.
+
+    ``c`` holds the Constants mu, lam, pa, bwp, U, h_floor; ``hx`` is the cell size along x;
+    ``where`` is the indicator of the cells that carry air (the lands).
+    """
+    p = c["pa"] + c["bwp"] * p_hat
+    he = film_thickness(h, c["h_floor"])
+    rho = p / c["pa"] if air.compressible else 1.0
+    lam = slip_length(p, air, c)
+    K = rho * (he**3 + 6 * lam * he**2)
+    flux = K * ufl.grad(p)
+    form = where * (ufl.inner(flux, ufl.grad(q)) - 6 * c["mu"] * c["U"] * rho * he * q.dx(0)) * dx
+    if air.compressible:
+        b = 6 * c["mu"] * c["U"] * he / c["pa"]
+        tau = ufl.min_value(hx**2 / (12 * K), hx / (2 * b + 1e-30))
+        strong = -ufl.div(flux) + 6 * c["mu"] * c["U"] * (rho * he).dx(0)
+        form += where * tau * b * q.dx(0) * strong * dx
+    return form

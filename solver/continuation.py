@@ -1,0 +1,82 @@
+"""Continuation paths to the steady state: contact stiffness (rigid model), then speed.
+
+Every step warm-starts from the last converged state. The speed grows geometrically (the film
+thickness grows like U^(2/3), so equal ratios are equally hard); a failed step is undone and
+retried closer, a successful one lengthens the next, so no scene needs hand tuning. A path that
+cannot go on raises SolverError saying where it stopped.
+"""
+from __future__ import annotations
+
+from solver import compat
+from solver.contact import PENALTY_DEPTHS
+from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
+
+FIRST_SPEED = 1.0 / 1024  # first continuation step, as a fraction of the scene's speeds
+MIN_SPEED = 1e-5         # give up below this fraction
+STEP_MAX_IT = 25         # Newton iterations per continuation step before it is retried
+
+
+def solve(problem, scene) -> SolveInfo:
+    """Dry contact at rest, then (with air) up to the scene's speed."""
+    n = scene.numerics
+    if problem.rigid and n.rigid_vi and problem.with_air:
+        raise ValueError("numerics.rigid_vi = true: the VI is available for dry contact only "
+                         "(speed 0); use the penalty rigid model with air")
+    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+    problem.set_speed(0.0)
+    steps = _dry(problem, solver, n)
+    if problem.with_air:
+        steps += _speed(problem, solver, scene)
+    last = steps[-1]
+    return SolveInfo(True, last.reason, last.reason_name,
+                     sum(s.newton_iterations for s in steps), sum(s.linear_iterations for s in steps),
+                     sum(s.wall_time_s for s in steps), continuation_steps=len(steps) - 1)
+
+
+def _dry(problem, solver, n) -> list[SolveInfo]:
+    if not problem.rigid:
+        return [solver.solve("dry contact at rest")]
+    steps = []
+    for depth in PENALTY_DEPTHS[:-1]:
+        problem.set_penalty_depth(depth)
+        steps.append(solver.solve(f"rigid contact, penalty step delta = {depth:g} m", rtol=1e-6))
+    problem.set_penalty_depth(PENALTY_DEPTHS[-1])
+    steps.append(solver.solve(f"rigid contact, penalty step delta = {PENALTY_DEPTHS[-1]:g} m"))
+    if n.rigid_vi:
+        vi = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, prefix=VI_PREFIX, vi=True)
+        steps.append(vi.solve("rigid contact, variational inequality"))
+    return steps
+
+
+def _speed(problem, solver, scene) -> list[SolveInfo]:
+    """Geometric ramp of the speed: fractions FIRST_SPEED, x4, x16 ... up to 1; a failed step
+    is undone and retried with the square root of the ratio (or, before the first success,
+    with a quarter of the fraction)."""
+    speed = scene.operation.tape_speed + scene.roller_speed
+    state = compat.petsc_vec(problem.u).copy()
+    done, target, ratio, steps = 0.0, FIRST_SPEED, 4.0, []
+    while True:
+        problem.set_speed(target)
+        try:
+            steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
+                                      max_it=STEP_MAX_IT))
+        except SolverError as err:
+            state.copy(compat.petsc_vec(problem.u))
+            problem.u.x.scatter_forward()
+            if done == 0.0:
+                target /= 4
+            else:
+                ratio = ratio**0.5
+                target = min(1.0, done * ratio)
+            if target < MIN_SPEED or ratio < 1.01:
+                raise SolverError(f"speed continuation stopped at Vt + Vr = {done * speed:.4g} "
+                                  f"m/s of {speed:.4g} m/s: {err}") from None
+            continue
+        compat.petsc_vec(problem.u).copy(state)
+        done = target
+        if done >= 1.0:
+            break
+        ratio = min(ratio**1.5, 8.0)
+        target = min(1.0, done * ratio)
+    problem.sync()
+    return steps

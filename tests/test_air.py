@@ -1,0 +1,65 @@
+"""The air film: the classical foil-bearing limit, and the coupled grooved problem at speed."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from solver import metrics
+from solver.pipeline import solve_steady, summary
+from solver.scene import load_scene
+
+SMOOTH = ["roller.grooved=false", "tape.width=40 mm", "numerics.h_land_edge=200 um",
+          "numerics.h_land=4 mm", "numerics.h_wrap_line=25 um", "numerics.h_wrap=300 um",
+          "numerics.h_free=300 um", "numerics.growth=1.25"]
+CLASSICAL = ["air.compressible=false", "air.slip=none", "analysis.hoop_stiffness=false"]
+COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+          "numerics.h_wrap_line=100 um", "numerics.h_wrap=400 um", "numerics.h_free=400 um"]
+
+
+@pytest.mark.slow
+def test_classical_foil_bearing_clearance():
+    """Smooth roller, wide tape, incompressible, no slip, no hoop: h0 = 0.643 R (6 mu U/T')^(2/3)."""
+    scene = load_scene(None, SMOOTH + CLASSICAL + ["operation.tape_speed=4 m/s"])
+    figures = summary(solve_steady(scene, MPI.COMM_WORLD))
+    U = scene.operation.tape_speed + scene.roller_speed
+    h0 = 0.643 * scene.roller.radius * (6 * scene.air.viscosity * U / scene.tension_per_width) ** (2 / 3)
+    assert figures["converged"]
+    assert figures["flying_height_m"] == pytest.approx(h0, rel=0.03)
+    # the film carries the belt-wrap pressure: (p - pa) ~ T'/R at the centre, no contact left
+    assert figures["air_overpressure_over_bwp_centre"] == pytest.approx(1.0, abs=0.1)
+    assert figures["traction_ratio"] < 0.01
+
+
+@pytest.fixture(scope="module")
+def grooved():
+    scene = load_scene(None, COARSE)  # the default Ch. 4 scene, 6 m/s, on a coarse mesh
+    result = solve_steady(scene, MPI.COMM_WORLD)
+    return scene, result, summary(result)
+
+
+@pytest.mark.slow
+def test_grooved_default_scene_converges_with_air_on_every_land(grooved):
+    scene, result, figures = grooved
+    assert figures["converged"] and figures["solver"]["continuation_steps"] >= 1
+    assert figures["mesh"]["dofs"]["p"] > 0
+    assert figures["force_balance_residual"] < 1e-3
+    balance = figures["force_balance_N"]
+    assert balance["air"] > 0.05 * balance["belt_wrap"] and balance["contact"] > 0
+    assert 0 < figures["traction_ratio"] < 1
+    assert 0.2 < figures["air_overpressure_over_bwp_centre"] < 3
+    full = [land for land in figures["lands"]
+            if land["y_max_m"] - land["y_min_m"] > 0.99 * scene.roller.land_width]
+    assert all(land["air_line_load_N_per_m"] > 0 for land in full)
+    assert all(land["contact_line_load_N_per_m"] > 0 for land in full)
+
+
+@pytest.mark.slow
+def test_pressure_is_ambient_over_grooves_and_edges(grooved):
+    scene, result, _ = grooved
+    p = result.problem
+    xc = 0.5 * (scene.roller.wrap_start + scene.roller.wrap_end)
+    lands = result.domain.lands
+    groove_centre = 0.5 * (lands[1][2] + lands[2][1])
+    land_centre = 0.5 * (lands[2][1] + lands[2][2])
+    values = metrics.point_values(p.p, np.array([[xc, groove_centre], [xc, 0.0], [xc, land_centre]]))
+    assert values[0] == pytest.approx(0.0, abs=1e-12) and values[1] == pytest.approx(0.0, abs=1e-12)
+    assert values[2] > 0.1
