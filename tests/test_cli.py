@@ -16,10 +16,10 @@ from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "runs" / "run_full_width.py"
-COARSE = ["--set", "operation.tape_speed=0", "--set", "numerics.h_land_edge=30 um",
-          "--set", "numerics.h_land=75 um", "--set", "numerics.h_groove=200 um",
-          "--set", "numerics.h_wrap_line=150 um", "--set", "numerics.h_wrap=1 mm",
-          "--set", "numerics.h_free=1 mm"]
+COARSE_MESH = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um",
+               "--set", "numerics.h_groove=200 um", "--set", "numerics.h_wrap_line=150 um",
+               "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm"]
+COARSE = ["--set", "operation.tape_speed=0", *COARSE_MESH]
 
 pytestmark = [pytest.mark.serial_only,
               pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI jobs")]
@@ -81,6 +81,11 @@ def test_fields_open_with_h5py_and_xdmf(two_rank_run):
         assert values and values[0].shape[0] == n_nodes
         assert values[0].min() >= -1e-9 * values[0].max()  # round-off of the Q2 -> Q1 transfer
     assert not list(out.glob("*.tmp*"))
+    for name in ("lateral_wrap_centre.csv", "longitudinal_centre_land.csv"):
+        header = (out / name).read_text().splitlines()[0].split(",")
+        assert header[:6] == ["x_m", "y_m", "w", "h", "pc", "pc_over_bwp"]
+        table = np.loadtxt(out / name, delimiter=",", skiprows=1)
+        assert table.shape[1] == len(header) and np.isfinite(table).all() and table.shape[0] > 10
 
 
 def test_one_and_two_ranks_agree(two_rank_run, tmp_path):
@@ -120,3 +125,18 @@ def test_failed_solve_writes_no_results(tmp_path):
     assert "DIVERGED" in proc.stderr and "steady_snes_monitor" in proc.stderr
     assert not (tmp_path / "summary.json").exists()
     assert not (tmp_path / "fields.xdmf").exists()
+
+
+@pytest.mark.slow
+def test_one_and_two_ranks_agree_with_air(tmp_path):
+    """The coupled (w, p) solve at 6 m/s gives the same figures on 1 and 2 ranks."""
+    figures = []
+    for ranks in (1, 2):
+        out = tmp_path / str(ranks)
+        proc = run([*COARSE_MESH, "--set", "output.fields=false", "--out", str(out)], ranks=ranks)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        figures.append(json.loads((out / "summary.json").read_text()))
+    one, two = figures
+    assert one["scene"]["operation"]["tape_speed"] == 6.0 and one["mesh"]["dofs"]["p"] > 0
+    for key in ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre"):
+        assert one[key] == pytest.approx(two[key], rel=1e-6), key
