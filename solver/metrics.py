@@ -125,7 +125,8 @@ def point_values(u: fem.Function, points: np.ndarray) -> np.ndarray:
     local = np.full(points.shape[0], -np.inf)
     if found.size:
         local[found] = u.eval(pts[found], cells).reshape(-1)
-    values = comm.allreduce(local, op=MPI.MAX)
+    values = np.empty_like(local)
+    comm.Allreduce(local, values, op=MPI.MAX)
     return np.where(np.isfinite(values), values, np.nan)
 
 
