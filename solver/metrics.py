@@ -31,6 +31,7 @@ class Owned:
     land: np.ndarray       # land number of the dof, -1 off the lands
     contact: np.ndarray    # nodal contact force [N] (law + VI reaction)
     reaction: np.ndarray   # the VI reaction part of it [N] (zero without a VI)
+    residual: np.ndarray   # the shell residual without BC modification [N] (support reactions)
     air: np.ndarray        # nodal air force, integral of (p - pa) phi_i [N]
     area: np.ndarray       # lumped nodal area [m^2]
     dirichlet: np.ndarray  # bool
@@ -66,15 +67,15 @@ def owned_data(problem) -> Owned:
     dxq = ufl.dx(domain=problem.domain.mesh,
                  metadata={"quadrature_degree": scene.numerics.quadrature_degree})
     contact = _assemble_owned(problem.contact_pressure() * v * dxq)
+    residual = _assemble_owned(problem.shell_residual_ufl) * problem.scene.belt_wrap_pressure
     reaction = np.zeros(n)
     if problem.rigid:  # the VI reaction: the residual at the active land nodes
-        reaction = _assemble_owned(problem.shell_residual_ufl) * problem.scene.belt_wrap_pressure
-        reaction[(land < 0) | dirichlet] = 0.0
+        reaction = np.where((land < 0) | dirichlet, 0.0, residual)
     air = np.zeros(n)
     if problem.with_air:
         air = _assemble_owned(problem.scene.belt_wrap_pressure * problem.p * v * dxq)
-    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, air, area,
-                 dirichlet)
+    return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, residual,
+                 air, area, dirichlet)
 
 
 def centre_weight(x: np.ndarray, wrap_start: float, wrap_end: float) -> np.ndarray:
@@ -149,8 +150,7 @@ class ForceBalance:
 def force_balance(problem, data: Owned) -> ForceBalance:
     comm, c, d = problem.domain.comm, problem.c, problem.domain
     bwp = problem.scene.belt_wrap_pressure
-    raw = _assemble_owned(problem.shell_residual_ufl) * bwp  # [N], no BC modification
-    supports = comm.allreduce(float(raw[data.dirichlet].sum()), op=MPI.SUM)
+    supports = comm.allreduce(float(data.residual[data.dirichlet].sum()), op=MPI.SUM)
     hoop_form = fem.form(c["Ds"] * d.wrap * c["W"] * problem.w * ufl.dx(domain=d.mesh))
     hoop = comm.allreduce(fem.assemble_scalar(hoop_form), op=MPI.SUM)
     area = comm.allreduce(fem.assemble_scalar(fem.form(d.wrap * ufl.dx(domain=d.mesh))), op=MPI.SUM)
