@@ -33,11 +33,11 @@ def slip_length(p, air, c):
     return c["lam"] * c["pa"] / p
 
 
-def reynolds_form(p_hat, q, h, air, c, hx, dx, where=1.0):
+def reynolds_form(p_hat, q, h, air, c, hx, dx):
     """Steady Reynolds residual (SI, before scaling), tested with q, SUPG-stabilised along x.
 
     ``c`` holds the Constants mu, lam, pa, bwp, U, h_floor; ``hx`` is the cell size along x;
-    ``where`` is the indicator of the cells that carry air (the lands).
+    ``dx`` is the measure of the cells that carry air (the lands).
     """
     p = c["pa"] + c["bwp"] * p_hat
     he = film_thickness(h, c["h_floor"])
@@ -45,10 +45,10 @@ def reynolds_form(p_hat, q, h, air, c, hx, dx, where=1.0):
     lam = slip_length(p, air, c)
     K = rho * (he**3 + 6 * lam * he**2)
     flux = K * ufl.grad(p)
-    form = where * (ufl.inner(flux, ufl.grad(q)) - 6 * c["mu"] * c["U"] * rho * he * q.dx(0)) * dx
+    form = (ufl.inner(flux, ufl.grad(q)) - 6 * c["mu"] * c["U"] * rho * he * q.dx(0)) * dx
     if air.compressible:
         b = 6 * c["mu"] * c["U"] * he / c["pa"]
         tau = ufl.min_value(hx**2 / (12 * K), hx / (2 * b + 1e-30))
         strong = -ufl.div(flux) + 6 * c["mu"] * c["U"] * (rho * he).dx(0)
-        form += where * tau * b * q.dx(0) * strong * dx
+        form += tau * b * q.dx(0) * strong * dx
     return form

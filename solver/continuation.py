@@ -11,9 +11,11 @@ from solver import compat
 from solver.contact import PENALTY_DEPTHS
 from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
 
-FIRST_SPEED = 1.0 / 1024  # first continuation step, as a fraction of the scene's speeds
+FIRST_SPEED = 1.0 / 64   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
-STEP_MAX_IT = 25         # Newton iterations per continuation step before it is retried
+STEP_MAX_IT = 15         # Newton iterations per continuation step before it is retried
+MAX_RATIO = 4.0          # largest speed ratio between continuation steps
+STEP_RTOL = 1e-5         # intermediate states are only starting points: solve them loosely
 
 
 def solve(problem, scene) -> SolveInfo:
@@ -24,7 +26,7 @@ def solve(problem, scene) -> SolveInfo:
                          "(speed 0); use the penalty rigid model with air")
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
     problem.set_speed(0.0)
-    steps = _dry(problem, solver, n)
+    steps = _dry(problem, solver, n, final=not problem.with_air)
     if problem.with_air:
         steps += _speed(problem, solver, scene)
     last = steps[-1]
@@ -33,15 +35,17 @@ def solve(problem, scene) -> SolveInfo:
                      sum(s.wall_time_s for s in steps), continuation_steps=len(steps) - 1)
 
 
-def _dry(problem, solver, n) -> list[SolveInfo]:
+def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
+    rtol = None if final else STEP_RTOL
     if not problem.rigid:
-        return [solver.solve("dry contact at rest")]
+        return [solver.solve("dry contact at rest", rtol=rtol)]
     steps = []
     for depth in PENALTY_DEPTHS[:-1]:
         problem.set_penalty_depth(depth)
         steps.append(solver.solve(f"rigid contact, penalty step delta = {depth:g} m", rtol=1e-6))
     problem.set_penalty_depth(PENALTY_DEPTHS[-1])
-    steps.append(solver.solve(f"rigid contact, penalty step delta = {PENALTY_DEPTHS[-1]:g} m"))
+    steps.append(solver.solve(f"rigid contact, penalty step delta = {PENALTY_DEPTHS[-1]:g} m",
+                              rtol=rtol))
     if n.rigid_vi:
         vi = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, prefix=VI_PREFIX, vi=True)
         steps.append(vi.solve("rigid contact, variational inequality"))
@@ -59,7 +63,7 @@ def _speed(problem, solver, scene) -> list[SolveInfo]:
         problem.set_speed(target)
         try:
             steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
-                                      max_it=STEP_MAX_IT))
+                                      max_it=STEP_MAX_IT, rtol=None if target >= 1.0 else STEP_RTOL))
         except SolverError as err:
             state.copy(compat.petsc_vec(problem.u))
             problem.u.x.scatter_forward()
@@ -76,7 +80,7 @@ def _speed(problem, solver, scene) -> list[SolveInfo]:
         done = target
         if done >= 1.0:
             break
-        ratio = min(ratio**1.5, 8.0)
+        ratio = min(ratio**1.5, MAX_RATIO)
         target = min(1.0, done * ratio)
     problem.sync()
     return steps

@@ -7,11 +7,14 @@ import gmsh
 import numpy as np
 import ufl
 from dolfinx import fem
+from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from geometry import FullWidthGeometry, SingleLandGeometry, build_full_width, build_single_land
 from solver import compat
 from solver.scene import Scene
+
+AIR_CELLS, DRY_CELLS = 1, 0  # values of Domain.air_cells: lands carry air, grooves do not
 
 
 @dataclass
@@ -19,7 +22,9 @@ class Domain:
     """The mesh with its tags, the land/groove pattern and DG0 indicators.
 
     ``land`` is 1 on land cells, ``wrap`` is 1 on cells inside the wrap (L1 < x < L2),
-    ``land_index`` is the land number k (0, 1, ...) or -1 in a groove.
+    ``land_index`` is the land number k (0, 1, ...) or -1 in a groove; ``air_cells`` tags every
+    local cell AIR_CELLS (land) or DRY_CELLS (groove): the air terms are integrated over the lands
+    only.
     """
     mesh: object
     cell_tags: object
@@ -28,6 +33,7 @@ class Domain:
     land: fem.Function
     wrap: fem.Function
     land_index: fem.Function
+    air_cells: object
 
     @property
     def comm(self):
@@ -91,4 +97,14 @@ def _with_indicators(mesh, cell_tags, facet_tags, tags) -> Domain:
     wrap.interpolate(lambda x: ((x[0] > tags.wrap_start) & (x[0] < tags.wrap_end)).astype(float))
     for f in (land, wrap, land_index):
         f.x.scatter_forward()
-    return Domain(mesh, cell_tags, facet_tags, tags, land, wrap, land_index)
+    return Domain(mesh, cell_tags, facet_tags, tags, land, wrap, land_index, _air_cells(mesh, land))
+
+
+def _air_cells(mesh, land: fem.Function):
+    """Cell tags AIR_CELLS / DRY_CELLS from the DG0 land indicator (owned and ghost cells)."""
+    dim = mesh.topology.dim
+    imap = mesh.topology.index_map(dim)
+    cells = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
+    dofs = np.array([land.function_space.dofmap.cell_dofs(c)[0] for c in cells], dtype=np.int64)
+    values = np.where(land.x.array[dofs] > 0.5, AIR_CELLS, DRY_CELLS).astype(np.int32)
+    return dmesh.meshtags(mesh, dim, cells, values)

@@ -21,7 +21,7 @@ from solver import compat
 from solver.air import reynolds_form
 from solver.contact import (PENALTY_DEPTHS, PENALTY_PRESSURE, asperity_clearance, asperity_pressure,
                             guide_recess, penalty_clearance, penalty_pressure)
-from solver.mesh import Domain
+from solver.mesh import AIR_CELLS, Domain
 from solver.scene import Scene
 from solver.shell import bending_form, membrane_form
 
@@ -152,17 +152,19 @@ class TapeProblem:
         q = self.scene.numerics.quadrature_degree
         dx = ufl.Measure("dx", domain=mesh)
         dxq = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": q})
+        dxa = ufl.Measure("dx", domain=mesh, subdomain_data=self.domain.air_cells,
+                          metadata={"quadrature_degree": q})
         dS = ufl.Measure("dS", domain=mesh)
         ds = ufl.Measure("ds", domain=mesh, subdomain_data=ft)
         has_sym = np.isin(ft.values, (gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)).any()
         has_sym = self.domain.comm.allreduce(bool(has_sym), op=MPI.LOR)
         ds_sym = ds((gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)) if has_sym else None
-        return dx, dxq, dS, ds_sym
+        return dx, dxq, dxa, dS, ds_sym
 
     def _residual(self, w_hat, p_hat, v, q):
         """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation."""
         c, d = self.c, self.domain
-        dx, dxq, dS, ds_sym = self._measures()
+        dx, dxq, dxa, dS, ds_sym = self._measures()
         hx, hy = d.cell_sizes()
         n = ufl.FacetNormal(d.mesh)
         w = c["W"] * w_hat
@@ -170,10 +172,10 @@ class TapeProblem:
         form += membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
         form += c["bwp"] * d.wrap * v * dx - self.contact_pressure(w_hat) * v * dxq
         if p_hat is not None:
-            form -= c["bwp"] * p_hat * v * dxq
+            form -= c["bwp"] * p_hat * v * dxa(AIR_CELLS)
         form = c["scale"] * form
         if q is not None:
-            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxq, d.land)
+            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxa(AIR_CELLS))
             form += c["air_scale"] * air
         return form
 

@@ -180,8 +180,8 @@ class Numerics(_Params):
     h_free: float = _q(400e-6, "length", gt=0, doc="largest cell along x outside the wrap")
     growth: float = _q(1.3, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")
     degree: int = _int(2, ge=2, le=4, doc="Lagrange degree of the deflection (C0 interior penalty)")
-    pressure_degree: int = _int(1, ge=1, le=3, doc="Lagrange degree of the air pressure (2 is "
-                                "the accurate choice: runs/recorded/refinement_default_q*.txt)")
+    pressure_degree: int = _int(2, ge=1, le=3, doc="Lagrange degree of the air pressure (Q1 "
+                                "converges at first order only: runs/recorded/refinement_default_q*.txt)")
     penalty: float = _q(8.0, gt=0, doc="C0-IP penalty factor alpha (times D/h)")
     quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
     rtol: float = _q(1e-9, gt=0, lt=1, doc="SNES relative residual tolerance")
