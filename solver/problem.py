@@ -150,10 +150,11 @@ class TapeProblem:
     def _measures(self):
         mesh, ft = self.domain.mesh, self.domain.facet_tags
         q = self.scene.numerics.quadrature_degree
-        dx = ufl.Measure("dx", domain=mesh)
-        dxq = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": q})
-        dxa = ufl.Measure("dx", domain=mesh, subdomain_data=self.domain.air_cells,
-                          metadata={"quadrature_degree": q})
+        # every cell integral of a form must carry the same subdomain data (dolfinx 0.9 asserts it)
+        cells = self.domain.air_cells
+        dx = ufl.Measure("dx", domain=mesh, subdomain_data=cells)
+        dxq = ufl.Measure("dx", domain=mesh, subdomain_data=cells, metadata={"quadrature_degree": q})
+        dxa = dxq
         dS = ufl.Measure("dS", domain=mesh)
         ds = ufl.Measure("ds", domain=mesh, subdomain_data=ft)
         has_sym = np.isin(ft.values, (gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)).any()
