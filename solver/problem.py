@@ -154,18 +154,17 @@ class TapeProblem:
         cells = self.domain.air_cells
         dx = ufl.Measure("dx", domain=mesh, subdomain_data=cells)
         dxq = ufl.Measure("dx", domain=mesh, subdomain_data=cells, metadata={"quadrature_degree": q})
-        dxa = dxq
         dS = ufl.Measure("dS", domain=mesh)
         ds = ufl.Measure("ds", domain=mesh, subdomain_data=ft)
         has_sym = np.isin(ft.values, (gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)).any()
         has_sym = self.domain.comm.allreduce(bool(has_sym), op=MPI.LOR)
         ds_sym = ds((gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)) if has_sym else None
-        return dx, dxq, dxa, dS, ds_sym
+        return dx, dxq, dS, ds_sym
 
     def _residual(self, w_hat, p_hat, v, q):
         """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation."""
         c, d = self.c, self.domain
-        dx, dxq, dxa, dS, ds_sym = self._measures()
+        dx, dxq, dS, ds_sym = self._measures()
         hx, hy = d.cell_sizes()
         n = ufl.FacetNormal(d.mesh)
         w = c["W"] * w_hat
@@ -173,10 +172,10 @@ class TapeProblem:
         form += membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
         form += c["bwp"] * d.wrap * v * dx - self.contact_pressure(w_hat) * v * dxq
         if p_hat is not None:
-            form -= c["bwp"] * p_hat * v * dxa(AIR_CELLS)
+            form -= c["bwp"] * p_hat * v * dxq(AIR_CELLS)
         form = c["scale"] * form
         if q is not None:
-            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxa(AIR_CELLS))
+            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxq(AIR_CELLS))
             form += c["air_scale"] * air
         return form
 
