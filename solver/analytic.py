@@ -60,6 +60,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+from solver.rice_gans import RiceGans, rice_gans  # noqa: F401  (Eq. 1.5.1-1.5.11, own module)
+
 _N_SAMPLE = 801  # land sample points for the feasibility test
 _TOL = 1e-9      # relative feasibility tolerance
 _MAX_ROUNDOFF = 1e-3  # largest accepted round-off / max|w| (reached for (LL + LG)/C ~ 0.01)
