@@ -109,7 +109,7 @@ def _range_text(lo: float, lo_in: bool, hi: float, hi_in: bool) -> str:
 
 
 def _checked(name: str, value: ArrayLike) -> np.ndarray:
-    """Return ``value`` as a float array; raise ValueError naming it if any entry is out of range."""
+    """Return ``value`` as a float array; raise ValueError naming it if an entry is out of range."""
     lo, lo_in, hi, hi_in, unit = _RANGES[name]
     allowed = f"allowed range {_range_text(lo, lo_in, hi, hi_in)} {unit}"
     arr = np.asarray(value)
