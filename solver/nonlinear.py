@@ -22,11 +22,19 @@ NEWTON_DEFAULTS = {
     "snes_atol": 1e-30,
     "snes_stol": 1e-12,
     "snes_max_it": 50,
+    # PCREDISTRIBUTE drops the rows that hold only a diagonal entry (the Dirichlet dofs: the known
+    # groove and edge pressures, the supports) with their columns, rebalances the rest over the
+    # ranks and factorises that with MUMPS: the mixed space's pattern couples every pressure dof
+    # to w, so LU on the full matrix pays for the known pressures too.
     "ksp_type": "preonly",
-    "pc_type": "lu",
-    "pc_factor_mat_solver_type": "mumps",
+    "pc_type": "redistribute",
+    "redistribute_ksp_type": "preonly",
+    "redistribute_pc_type": "lu",
+    "redistribute_pc_factor_mat_solver_type": "mumps",
 }
-VI_DEFAULTS = {**NEWTON_DEFAULTS, "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic"}
+VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("redistribute_")},
+               "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic",
+               "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 VI_PREFIX = "rigid_"
 
 
