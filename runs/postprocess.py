@@ -48,15 +48,17 @@ DEFAULT_FIELDS = "h,p,pc"
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The command line; --fields and --formats become lists (argparse exits 2 on errors)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 2)[2],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("directory", type=Path, help="output directory of run_full_width.py")
-    parser.add_argument("--out", type=Path, default=None, help="figure directory (default: DIRECTORY)")
+    parser.add_argument("directory", type=Path, metavar="DIR", help="output directory of run_full_width.py")
+    parser.add_argument("--out", type=Path, default=None, metavar="FIGDIR",
+                        help="figure directory (default: DIR)")
     parser.add_argument("--fields", default=DEFAULT_FIELDS,
                         help=f"comma-separated, from {', '.join(PLOTS)} (default: {DEFAULT_FIELDS})")
-    parser.add_argument("--x", default=None, help="x of the lateral cut (default: wrap centre)")
-    parser.add_argument("--y", default=None,
+    parser.add_argument("--x", default=None, metavar="X", help="x of the lateral cut (default: wrap centre)")
+    parser.add_argument("--y", default=None, metavar="Y",
                         help="y of the longitudinal cut (default: flying_height_point_m's y)")
     parser.add_argument("--formats", default="png,pdf", help="comma-separated (default: png,pdf)")
     args = parser.parse_args(argv)
@@ -65,8 +67,22 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     if unknown or not args.fields:
         parser.error(f"--fields: unknown {', '.join(unknown) or '(none given)'}; "
                      f"choose from {', '.join(PLOTS)}")
-    args.formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    args.formats = [f.strip().lower() for f in args.formats.split(",") if f.strip()]
+    supported = _figure_formats()
+    bad = [f for f in args.formats if f not in supported]
+    if bad or not args.formats:
+        parser.error(f"--formats: unsupported {', '.join(bad) or '(none given)'}; "
+                     f"choose from {', '.join(sorted(supported))}")
     return args
+
+
+def _figure_formats() -> set[str]:
+    """File formats matplotlib's Agg backend can write (png, pdf, svg, ...)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return set(Figure().canvas.get_supported_filetypes())
 
 
 def length(option: str, value: str) -> float:
@@ -234,9 +250,8 @@ def make_figures(args: argparse.Namespace, say=print) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; return the exit status (0 written, 2 bad input)."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    import matplotlib
-    matplotlib.use("Agg")
     try:
         make_figures(args)
     except (FieldsError, ValueError) as err:

@@ -206,6 +206,7 @@ def _drop_field(xdmf: Path, name: str) -> None:
     ("unknown_field", ["--fields", "unknown q"]),
     ("cut_outside", ["--y", "outside the tape"]),
     ("only_p_of_dry_run", ["skipping p", "nothing to plot"]),
+    ("bad_format", ["--formats", "unsupported xyz"]),
 ])
 def test_bad_input_exits_nonzero_with_a_clear_message(outputs, cli, tmp_path, capsys, case, words):
     out = tmp_path / "out"
@@ -225,7 +226,7 @@ def test_bad_input_exits_nonzero_with_a_clear_message(outputs, cli, tmp_path, ca
         with h5py.File(out / "fields.h5", "a") as h5:
             del h5["/Function/h/0"]
     args += {"unknown_field": ["--fields", "h,q"], "cut_outside": ["--y", "1 m"],
-             "only_p_of_dry_run": ["--fields", "p"]}.get(case, [])
+             "only_p_of_dry_run": ["--fields", "p"], "bad_format": ["--formats", "png,xyz"]}.get(case, [])
     try:
         code = cli.main(args)
     except SystemExit as exit_:  # argparse
