@@ -1,6 +1,6 @@
 """UFL for the air film: the steady Reynolds equation with first-order slip (PHYSICS.md, Eq. 2.4.17).
 
-    div( rho (h^3 + 6 lam h^2) grad p ) = 6 mu U d(rho h)/dx,     U = Vt + Vr,
+    div( rho (h^3 + 6 lam h^2) grad p ) = 6 mu U d(rho h)/dx  [+ 12 mu d(rho h)/dt],  U = Vt + Vr,
 
 with rho = p / pa (compressible, isothermal) or 1 (``air.compressible = false``), and the slip
 length lam = lam_a pa / p ("pressure-dependent", the default), lam_a ("ambient", the text) or 0
@@ -13,6 +13,10 @@ b = 6 mu U h / pa of the compressible form and tau = min(hx^2 / (12 K), hx / (2 
 asymptotic approximation of (hx / 2b)(coth Pe - 1/Pe).
 
 The unknown is p_hat = (p - pa) / BWP; grooves and tape edges are Dirichlet p_hat = 0.
+
+Transient runs add the squeeze term 12 mu d(rho h)/dt (PHYSICS.md: 6 mu (2 d(ph)/dt + ...)),
+with h the same smoothed film thickness, d(rho h_eff)/dt = rho_t h_eff + rho h_eff'(h) h_t; it
+enters the SUPG strong residual too, so the stabilisation stays consistent.
 """
 from __future__ import annotations
 
@@ -33,11 +37,23 @@ def slip_length(p, air, c):
     return c["lam"] * c["pa"] / p
 
 
-def reynolds_form(p_hat, q, h, air, c, hx, dx):
-    """Steady Reynolds residual (SI, before scaling), tested with q, SUPG-stabilised along x.
+def squeeze_rate(p_hat, h, p_hat_t, h_t, air, c):
+    """d(rho h_eff)/dt [m/s] from the rates p_hat_t [1/s] and h_t [m/s] (UFL)."""
+    floor = c["h_floor"]
+    he = film_thickness(h, floor)
+    dhe = 0.5 * (1 + (h - floor) / ufl.sqrt((h - floor) ** 2 + floor**2))  # d h_eff / d h
+    if not air.compressible:
+        return dhe * h_t
+    rho = (c["pa"] + c["bwp"] * p_hat) / c["pa"]
+    return c["bwp"] * p_hat_t / c["pa"] * he + rho * dhe * h_t
+
+
+def reynolds_form(p_hat, q, h, air, c, hx, dx, rates=None):
+    """Reynolds residual (SI, before scaling), tested with q, SUPG-stabilised along x.
 
     ``c`` holds the Constants mu, lam, pa, bwp, U, h_floor; ``hx`` is the cell size along x;
-    ``dx`` is the measure of the cells that carry air (the lands).
+    ``dx`` is the measure of the cells that carry air (the lands). ``rates`` = (p_hat_t, h_t)
+    (UFL, [1/s] and [m/s]) adds the squeeze term of a transient run; None: steady.
     """
     p = c["pa"] + c["bwp"] * p_hat
     he = film_thickness(h, c["h_floor"])
@@ -46,9 +62,13 @@ def reynolds_form(p_hat, q, h, air, c, hx, dx):
     K = rho * (he**3 + 6 * lam * he**2)
     flux = K * ufl.grad(p)
     form = (ufl.inner(flux, ufl.grad(q)) - 6 * c["mu"] * c["U"] * rho * he * q.dx(0)) * dx
+    squeeze = 0
+    if rates is not None:
+        squeeze = 12 * c["mu"] * squeeze_rate(p_hat, h, *rates, air, c)
+        form += squeeze * q * dx
     if air.compressible:
         b = 6 * c["mu"] * c["U"] * he / c["pa"]
         tau = ufl.min_value(hx**2 / (12 * K), hx / (2 * b + 1e-30))
-        strong = -ufl.div(flux) + 6 * c["mu"] * c["U"] * (rho * he).dx(0)
+        strong = -ufl.div(flux) + 6 * c["mu"] * c["U"] * (rho * he).dx(0) + squeeze
         form += tau * b * q.dx(0) * strong * dx
     return form

@@ -7,6 +7,10 @@ Scaling (the one place it is stated): the unknowns are w_hat = w / LENGTH_SCALE 
 p_hat = (p - pa) / BWP; the shell residual is divided by BWP and the Reynolds residual by
 6 mu U LENGTH_SCALE / Lx (U the target speed sum), so both are O(cell area) whatever the tension
 and speed. Every physical parameter is a ``fem.Constant`` so sweeps do not recompile.
+
+Transient runs (:mod:`solver.transient`) use the same residual plus the rate terms (the inertia
+rhoA (w_tt + 2 V w_xt) and the Reynolds squeeze term), built by :meth:`TapeProblem.transient_residual`
+from Functions holding the time derivatives of the scaled unknowns; the steady forms are unchanged.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ from solver.contact import (PENALTY_DEPTHS, PENALTY_PRESSURE, asperity_clearance
                             guide_recess, penalty_clearance, penalty_pressure)
 from solver.mesh import AIR_CELLS, Domain
 from solver.scene import Scene
-from solver.shell import bending_form, membrane_form
+from solver.shell import bending_form, inertia_form, membrane_form
 
 LENGTH_SCALE = 1e-6  # [m]: w_hat = w / LENGTH_SCALE
 
@@ -90,6 +94,7 @@ class TapeProblem:
             Ds=t.youngs_modulus * t.thickness / (s.roller.radius**2 * (1 - nu**2))
             * float(s.analysis.hoop_stiffness),
             tension_eff=s.tension_per_width - t.mass_per_area * s.operation.tape_speed**2,
+            rhoA=t.mass_per_area, Vt=s.operation.tape_speed, tension_factor=1.0,
             bwp=s.belt_wrap_pressure, P0=s.contact.compliance, sigma=s.contact.engagement_height,
             P_pen=PENALTY_PRESSURE, delta=PENALTY_DEPTHS[0],
             alpha=s.numerics.penalty * (s.numerics.degree - 1) * s.numerics.degree / 2,
@@ -105,7 +110,17 @@ class TapeProblem:
         s = self.scene
         vt, vr = fraction * s.operation.tape_speed, fraction * s.roller_speed
         self.c["U"].value = vt + vr
-        self.c["tension_eff"].value = s.tension_per_width - s.tape.mass_per_area * vt**2
+        self.c["Vt"].value = vt
+        self.c["tension_eff"].value = (self.c["tension_factor"].value * s.tension_per_width
+                                       - s.tape.mass_per_area * vt**2)
+
+    def set_tension(self, fraction: float) -> None:
+        """Run at ``fraction`` of the scene's tension (belt-wrap load and T'; a transient
+        schedule). The pressure unit BWP of p_hat and the residual scaling stay the scene's."""
+        s = self.scene
+        self.c["tension_factor"].value = fraction
+        self.c["tension_eff"].value = (fraction * s.tension_per_width
+                                       - s.tape.mass_per_area * self.c["Vt"].value**2)
 
     def _supports(self) -> tuple[list, np.ndarray]:
         """w = 0 at x = 0, Lx; returns the BCs and the support dofs in V's local numbering."""
@@ -161,8 +176,24 @@ class TapeProblem:
         ds_sym = ds((gtags.SYMMETRY_LOW, gtags.SYMMETRY_HIGH)) if has_sym else None
         return dx, dxq, dS, ds_sym
 
-    def _residual(self, w_hat, p_hat, v, q):
-        """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation."""
+    def transient_residual(self, u_t: fem.Function, u_tt: fem.Function):
+        """UFL residual of the transient problem: the steady residual plus the inertia
+        rhoA (w_tt + 2 V w_xt) and (with air) the squeeze term 12 mu d(rho h)/dt.
+
+        ``u_t``, ``u_tt`` are Functions on ``W`` holding the first and second time derivatives of
+        the scaled unknown ``u`` (w_hat in um/s and um/s^2; p_hat_t in 1/s, its second
+        derivative unused); same scaling as the steady residual."""
+        if self.with_air:
+            (w_t, p_t), (w_tt, _) = ufl.split(u_t), ufl.split(u_tt)
+            v, q = ufl.TestFunctions(self.W)
+        else:
+            w_t, p_t, w_tt = u_t, None, u_tt
+            v, q = ufl.TestFunction(self.W), None
+        return self._residual(self.w_hat, self.p_hat, v, q, rates=(w_t, w_tt, p_t))
+
+    def _residual(self, w_hat, p_hat, v, q, rates=None):
+        """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation;
+        ``rates`` = (w_hat_t, w_hat_tt, p_hat_t) adds the transient terms."""
         c, d = self.c, self.domain
         dx, dxq, dS, ds_sym = self._measures()
         hx, hy = d.cell_sizes()
@@ -170,12 +201,17 @@ class TapeProblem:
         w = c["W"] * w_hat
         form = bending_form(w, v, c["D"], c["nu"], c["alpha"], n, hx, hy, dx, dS, ds_sym)
         form += membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
-        form += c["bwp"] * d.wrap * v * dx - self.contact_pressure(w_hat) * v * dxq
+        form += (c["tension_factor"] * c["bwp"] * d.wrap * v * dx
+                 - self.contact_pressure(w_hat) * v * dxq)
         if p_hat is not None:
             form -= c["bwp"] * p_hat * v * dxq(AIR_CELLS)
+        if rates is not None:
+            form += inertia_form(c["W"] * rates[0], c["W"] * rates[1], v, c["rhoA"], c["Vt"], dx)
         form = c["scale"] * form
         if q is not None:
-            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx, dxq(AIR_CELLS))
+            air_rates = None if rates is None else (rates[2], c["W"] * rates[0])
+            air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx,
+                                dxq(AIR_CELLS), rates=air_rates)
             form += c["air_scale"] * air
         return form
 

@@ -1,7 +1,7 @@
 """Scene parameters: one typed, validated dataclass per concept, read from TOML.
 
 A scene file has the tables ``[tape] [roller] [operation] [air] [contact] [analysis]
-[numerics] [output]``; each maps one to one onto a dataclass below. Values are SI numbers or
+[numerics] [transient] [output]``; each maps one to one onto a dataclass below. Values are SI numbers or
 strings with a unit (see :mod:`solver.units`). ``--set table.key=value`` overrides apply on top.
 Unknown tables or keys, wrong units and out-of-range values raise :class:`SceneError`, whose
 message names the key, its value and what is allowed.
@@ -40,6 +40,41 @@ def _flag(default: bool, doc: str = ""):
     return field(default=default, metadata=dict(kind="bool", doc=doc))
 
 
+def _schedule(doc: str = ""):
+    """A piecewise-linear schedule written "t0: f0, t1: f1, ..." (times with a unit or in s,
+    fractions of the scene's value); "" = none (the scene's value from t = 0)."""
+    return field(default="", metadata=dict(kind="schedule", doc=doc))
+
+
+def parse_schedule(name: str, text: str) -> tuple[tuple[float, float], ...]:
+    """The (time [s], fraction) points of a schedule string; () for "". Raises SceneError."""
+    if not text.strip():
+        return ()
+    points = []
+    for item in text.split(","):
+        if ":" not in item:
+            raise SceneError(f"{name} = {text!r}: expected 'time: fraction, ...' (e.g. '0 ms: 0, "
+                             f"1 ms: 1'), got {item.strip()!r}")
+        t, f = item.split(":", 1)
+        try:
+            points.append((to_si(name, _number_or_text(t), "time"), float(f)))
+        except ValueError as err:
+            raise SceneError(f"{name} = {text!r}: {err}") from None
+    times = [t for t, _ in points]
+    if times[0] < 0 or any(b <= a for a, b in zip(times, times[1:])):
+        raise SceneError(f"{name} = {text!r}: times must start at >= 0 s and increase")
+    if any(f < 0 for _, f in points):
+        raise SceneError(f"{name} = {text!r}: fractions must be >= 0")
+    return tuple(points)
+
+
+def _number_or_text(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text.strip()
+
+
 def _int(default: int, *, ge: int = 1, le: int | None = None, doc: str = ""):
     return field(default=default, metadata=dict(kind="int", ge=ge, le=le, doc=doc))
 
@@ -76,6 +111,10 @@ class _Params:
                                  + ", ".join(repr(c) for c in meta["choices"]))
             elif kind == "str" and not (isinstance(value, str) and value):
                 raise SceneError(f"{name} = {value!r}: must be a non-empty string")
+            elif kind == "schedule":
+                if not isinstance(value, str):
+                    raise SceneError(f"{name} = {value!r}: must be a string 'time: fraction, ...'")
+                parse_schedule(name, value)
             elif kind == "bool" and not isinstance(value, bool):
                 raise SceneError(f"{name} = {value!r}: must be true or false")
             elif kind == "int":
@@ -191,13 +230,50 @@ class Numerics(_Params):
 
 
 @dataclass(frozen=True)
+class Transient(_Params):
+    """Settings of a transient run (``analysis.kind = "transient"``, :mod:`solver.transient`):
+    PETSc TS (generalized-alpha, adaptive) from rest or a checkpoint up to a steady state or the
+    final time. Method options go to PETSc under the prefix ``transient_``."""
+    table = "transient"
+    final_time: float = _q(20e-3, "time", gt=0, doc="stop here if not steady before [s]")
+    steady_tolerance: float = _q(1.0, "rate", ge=0, doc="steady when max|du/dt| / max|u| of the "
+                                 "scaled unknowns falls below this [1/s]; 0: run to final_time")
+    dt_initial: float = _q(10e-9, "time", gt=0, doc="first time step [s]")
+    dt_min: float = _q(1e-12, "time", gt=0, doc="smallest time step the adaptivity may take [s]")
+    dt_max: float = _q(100e-6, "time", gt=0, doc="largest time step [s]")
+    output_interval: float = _q(100e-6, "time", gt=0, doc="fields to the XDMF time series every "
+                                "this much simulated time (the first step at or past it) [s]")
+    checkpoint_interval: float = _q(1e-3, "time", gt=0, doc="checkpoint every this much "
+                                    "simulated time, and at the end [s]")
+    speed_schedule: str = _schedule("fraction of the scene's speeds over time, e.g. '0 ms: 0, "
+                                    "1 ms: 1' (linear between points, constant after the last)")
+    tension_schedule: str = _schedule("fraction of the scene's tension over time")
+    initial_state: str = field(default="rest", metadata=dict(
+        kind="str", doc='"rest" (w = 0, w_t = 0, p = pa) or the path of a checkpoint .npz'))
+
+    def check(self):
+        if not self.dt_min <= self.dt_initial <= self.dt_max:
+            raise SceneError(f"transient.dt_initial = {self.dt_initial:g} s must lie in [dt_min, "
+                             f"dt_max] = [{self.dt_min:g}, {self.dt_max:g}] s")
+
+    @property
+    def speed_points(self) -> tuple[tuple[float, float], ...]:
+        return parse_schedule("transient.speed_schedule", self.speed_schedule)
+
+    @property
+    def tension_points(self) -> tuple[tuple[float, float], ...]:
+        return parse_schedule("transient.tension_schedule", self.tension_schedule)
+
+
+@dataclass(frozen=True)
 class Output(_Params):
     table = "output"
     directory: str = field(default="results", metadata=dict(kind="str"))
     fields: bool = _flag(True, "write fields.xdmf/.h5")
 
 
-TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Analysis, Numerics, Output)}
+TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Analysis, Numerics,
+                                     Transient, Output)}
 
 
 @dataclass(frozen=True)
@@ -210,6 +286,7 @@ class Scene:
     contact: Contact = field(default_factory=Contact)
     analysis: Analysis = field(default_factory=Analysis)
     numerics: Numerics = field(default_factory=Numerics)
+    transient: Transient = field(default_factory=Transient)
     output: Output = field(default_factory=Output)
 
     def __post_init__(self):

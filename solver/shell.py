@@ -54,3 +54,11 @@ def membrane_form(w, v, hoop, tension_eff, dx):
     rhoA V^2 w_xx of the translating tape reduces the tension).
     """
     return hoop * w * v * dx + tension_eff * w.dx(0) * v.dx(0) * dx
+
+
+def inertia_form(w_t, w_tt, v, rhoA, speed, dx):
+    """Inertia of the translating tape in the fixed frame, rhoA (w_tt + 2 V w_xt) tested with v
+    [Pa times v]; the third part of the material acceleration, rhoA V^2 w_xx, is the transport
+    term already in :func:`membrane_form`'s effective tension. ``w_t`` [m/s], ``w_tt`` [m/s^2]
+    are UFL expressions, ``rhoA`` [kg/m^2] and ``speed`` V [m/s] Constants."""
+    return rhoA * (w_tt + 2 * speed * w_t.dx(0)) * v * dx

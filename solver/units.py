@@ -20,10 +20,11 @@ UNITS: dict[str, dict[str, float]] = {
     "density": {"kg/m^3": 1.0, "kg/m3": 1.0, "g/cm^3": 1e3, "g/cm3": 1e3},
     "viscosity": {"Pa s": 1.0, "Pa*s": 1.0, "Pa.s": 1.0, "mPa s": 1e-3},
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9},
+    "rate": {"1/s": 1.0, "1/ms": 1e3},
     "dimensionless": {"": 1.0},
 }
 SI_UNIT = {"length": "m", "pressure": "Pa", "force": "N", "speed": "m/s",
-           "density": "kg/m^3", "viscosity": "Pa s", "time": "s", "dimensionless": ""}
+           "density": "kg/m^3", "viscosity": "Pa s", "time": "s", "rate": "1/s", "dimensionless": ""}
 
 _NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
