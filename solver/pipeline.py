@@ -1,10 +1,11 @@
-"""Scene -> mesh -> problem -> solve -> metrics: the steady data path in one place."""
+"""Scene -> mesh -> problem -> solve -> metrics: the steady (and transient) data path in one place."""
 from __future__ import annotations
 
 import dataclasses
 import resource
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from dolfinx import fem
@@ -13,7 +14,7 @@ from mpi4py import MPI
 from solver import compat, continuation, metrics
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params
-from solver.nonlinear import SolveInfo
+from solver.nonlinear import SolveInfo, SteadySolver
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -45,9 +46,59 @@ def contact_area(result: SteadyResult) -> float:
     return (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
 
 
+@dataclass
+class TransientResult(SteadyResult):
+    """A transient run's final state (``info`` in SolveInfo terms for :func:`summary`) and
+    what the TS did (``transient``)."""
+    transient: object = None  # solver.transient.TransientInfo
+
+
+def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
+    """Mesh the scene and integrate it in time from rest or ``transient.initial_state`` to a
+    steady state or ``transient.final_time``, writing the series, history and checkpoints into
+    ``out_dir`` (raises SolverError on failure, after writing the last accepted state)."""
+    from solver.transient import TransientSolver
+    from solver.transient_output import TransientOutput, load_checkpoint
+    start = time.perf_counter()
+    domain = build_domain(geometry_params(scene), comm)
+    problem = TapeProblem(domain, scene)
+    settings = scene.transient
+    output = TransientOutput(problem, settings, out_dir, _flying_point(domain))
+    solver = TransientSolver(problem, settings, observer=output)
+    if settings.initial_state == "rest":
+        solver.set_state()
+    elif settings.initial_state == "dry":
+        solver.set_state(dry_state(problem, scene))
+    else:
+        solver.set_state(*load_checkpoint(Path(settings.initial_state), problem))
+    output.start(solver.t0)
+    try:
+        info = solver.solve()
+    finally:
+        output.close(solver)
+    data = metrics.owned_data(problem)
+    solve_info = SolveInfo(True, info.reason, info.reason_name, info.newton_iterations,
+                           info.linear_iterations, info.wall_time_s)
+    return TransientResult(scene, domain, problem, solve_info, data, time.perf_counter() - start,
+                           transient=info)
+
+
+def dry_state(problem: TapeProblem, scene: Scene):
+    """The static dry contact at rest (speed 0, ambient pressure) as local values of ``u``."""
+    problem.initial_guess()
+    problem.set_speed(0.0)
+    n = scene.numerics
+    continuation._dry(problem, SteadySolver(problem, rtol=n.rtol, max_it=n.max_it), n, final=True)
+    return problem.u.x.array.copy()
+
+
 def flying_point(result: SteadyResult) -> tuple[float, float]:
     """(x, y) of the flying height: wrap centre, centre of the land nearest the tape centre."""
-    t = result.domain.tags
+    return _flying_point(result.domain)
+
+
+def _flying_point(domain: Domain) -> tuple[float, float]:
+    t = domain.tags
     y_mid = 0.5 * (t.y_min + t.y_max)
     centres = [0.5 * (y0 + y1) for _, y0, y1 in t.lands]
     return 0.5 * (t.wrap_start + t.wrap_end), min(centres, key=lambda y: abs(y - y_mid))
@@ -95,6 +146,8 @@ def summary(result: SteadyResult) -> dict:
         "force_balance_N": dataclasses.asdict(balance),
         "lands": [dataclasses.asdict(land) for land in lands],
         "dry_contact_closed_form": _closed_form(result.scene),
+        **({"transient": dataclasses.asdict(result.transient)}
+           if getattr(result, "transient", None) is not None else {}),
     }
 
 

@@ -249,7 +249,8 @@ class Transient(_Params):
                                     "1 ms: 1' (linear between points, constant after the last)")
     tension_schedule: str = _schedule("fraction of the scene's tension over time")
     initial_state: str = field(default="rest", metadata=dict(
-        kind="str", doc='"rest" (w = 0, w_t = 0, p = pa) or the path of a checkpoint .npz'))
+        kind="str", doc='"rest" (w = 0, w_t = 0, p = pa), "dry" (the static dry contact at '
+                   'speed 0, w_t = 0, p = pa) or the path of a checkpoint .npz'))
 
     def check(self):
         if not self.dt_min <= self.dt_initial <= self.dt_max:

@@ -1,0 +1,266 @@
+"""Transient runs: an implicit, adaptive PETSc TS on the monolithic (w, p) system of TapeProblem.
+
+Method: generalized-alpha for second-order systems (PETSc TSALPHA2; Chung & Hulbert, J. Appl.
+Mech. 60 (1993) 371) on the residual F(t, U, U_t, U_tt) = steady residual of
+:class:`~solver.problem.TapeProblem` + rhoA (w_tt + 2 V w_xt) + the Reynolds squeeze term
+12 mu d(rho h)/dt (:meth:`TapeProblem.transient_residual`; the transport term rhoA V^2 w_xx is
+already in the steady effective tension). Why this one rather than BDF2 on (w, w_t, p):
+
+* the tape is a hyperbolic structure (tension waves, 5 kHz first mode on the Table 4.1 span):
+  generalized-alpha is second order, unconditionally stable, and its high-frequency damping is
+  one parameter (rho_inf, ``-transient_ts_alpha_radius``, default 0.5) with third-order small
+  damping of the resolved modes, where BDF2 damps resolved vibration more (its damping cannot
+  be tuned);
+* it works on the steady (w, p) space and Jacobian pattern as they are: no extra velocity field
+  (BDF2 as a first-order system needs (w, w_t, p), 1.7x the unknowns of the LU factorisation,
+  and new boundary conditions for w_t);
+* PETSc starts it consistently (two backward-Euler half steps give U_tt(0)) and estimates its
+  local error by backward differences, so TSAdapt works from the first step.
+
+The pressure has only a first time derivative (compressible film) or none (incompressible): the
+Newmark relations then carry p_tt as an auxiliary variable. For m p_t + k p = 0 we computed the
+spectral radius of this scheme: exp(-k dt / m) for resolved steps and rho_inf in the stiff limit,
+so rho_inf must stay below 1 (at rho_inf = 1 a spurious mode of modulus 1 persists at every
+step size). rho_inf = 0.5 damps the stiff contact and film modes by half per step.
+
+Defaults are in ``TS_DEFAULTS``; any of them, and any other TS/SNES/KSP option, can be given on
+the command line under the prefix ``transient_`` (``-transient_ts_monitor``,
+``-transient_ts_adapt_type none``, ``-transient_ts_rtol 1e-5``). The run stops at a steady state
+(max|U_t| / max|U| of the scaled unknowns below ``transient.steady_tolerance`` [1/s] on
+``STEADY_STEPS`` consecutive steps) or at ``transient.final_time``; a TS that fails raises
+:class:`~solver.nonlinear.SolverError` with PETSc's reason, the time reached and what to try.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from petsc4py import PETSc
+
+from solver import compat
+from solver.nonlinear import NEWTON_DEFAULTS, SolverError, set_default_options
+from solver.scene import Transient
+
+PREFIX = "transient_"
+TS_DEFAULTS = {
+    "ts_type": "alpha2",
+    "ts_alpha_radius": 0.5,
+    "ts_adapt_type": "basic",
+    "ts_rtol": 1e-3,          # local error per step, relative to the scaled unknowns (w in um,
+    "ts_atol": 1e-3,          # p in BWP): 1 nm and 1e-3 BWP absolute
+    "ts_max_snes_failures": -1,   # a failed Newton solve rejects the step and shortens it
+    "ts_max_reject": 50,
+    "ts_exact_final_time": "matchstep",
+    **{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("snes_")},
+    "snes_type": "newtonls",
+    "snes_linesearch_type": "basic",
+    "snes_rtol": 1e-8,
+    "snes_atol": 1e-30,
+    "snes_stol": 1e-10,       # relative Newton step: catches round-off stalls near steady state
+    "snes_max_it": 12,
+}
+STEADY_STEPS = 3  # consecutive steps below the steady tolerance
+
+
+@dataclass
+class TransientInfo:
+    """What a transient run did (times in s)."""
+    converged: bool
+    steady: bool
+    reason: int
+    reason_name: str
+    time_s: float
+    steps: int
+    rejected_steps: int
+    snes_failures: int
+    newton_iterations: int
+    linear_iterations: int
+    dt_smallest_s: float
+    dt_largest_s: float
+    rate_per_s: float
+    wall_time_s: float
+
+
+def ts_reason_name(reason: int) -> str:
+    names = {v: k for k, v in vars(PETSc.TS.ConvergedReason).items() if isinstance(v, int)}
+    return names.get(reason, str(reason))
+
+
+def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
+    """Piecewise-linear schedule at time t [s]: 1 without points, constant outside them."""
+    if not points:
+        return 1.0
+    times, values = zip(*points)
+    return float(np.interp(t, times, values))
+
+
+class TransientSolver:
+    """TSALPHA2 on a TapeProblem. ``observer(solver, t)`` is called after every accepted step
+    (and once at the start) on every rank; the state is then in ``problem.u`` (synced) and
+    ``u_t``."""
+
+    def __init__(self, problem, settings: Transient, prefix: str = PREFIX,
+                 observer: Callable | None = None):
+        self.problem, self.settings, self.prefix, self.observer = problem, settings, prefix, observer
+        opts = PETSc.Options()
+        self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
+        W, mesh = problem.W, problem.domain.mesh
+        self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
+        self.shift_v = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        self.shift_a = fem.Constant(mesh, PETSc.ScalarType(0.0))
+        residual = problem.transient_residual(self.u_t, self.u_tt)
+        du = ufl.TrialFunction(W)
+        jacobian = (ufl.derivative(residual, problem.u, du)
+                    + self.shift_v * ufl.derivative(residual, self.u_t, du)
+                    + self.shift_a * ufl.derivative(residual, self.u_tt, du))
+        self.F, self.J = fem.form(residual), fem.form(jacobian)
+        self.b = fem_petsc.create_vector(self.F)
+        self.A = fem_petsc.create_matrix(self.J)
+        self.X, self.V = self.b.duplicate(), self.b.duplicate()
+        self.t0, self.dt0 = 0.0, settings.dt_initial
+        self.ts = self._make_ts(problem.domain.comm)
+        self._steady_count, self.rate = 0, np.inf
+        self.dt_range = [np.inf, 0.0]
+
+    def _make_ts(self, comm) -> PETSc.TS:
+        s = self.settings
+        set_default_options(self.prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=s.dt_min,
+                                              ts_adapt_dt_max=s.dt_max))
+        ts = PETSc.TS().create(comm)
+        ts.setOptionsPrefix(self.prefix)
+        ts.setI2Function(self._residual, self.b)
+        ts.setI2Jacobian(self._jacobian, self.A, self.A)
+        ts.setMaxTime(s.final_time)
+        ts.setMaxSteps(10**8)
+        ts.setErrorIfStepFails(False)
+        ts.setPostStep(self._post_step)
+        ts.setFromOptions()
+        if self.problem.with_air and self.pressure_in_error:
+            pass
+        elif self.problem.with_air:
+            ts.setTolerances(*self._structural_tolerances(ts))
+        return ts
+
+    def _structural_tolerances(self, ts) -> tuple[PETSc.Vec, PETSc.Vec]:
+        """(rtol, atol) vectors: the TS tolerances on the deflection dofs, none on the pressure
+        (so the pressure's auxiliary second derivative, a damped spurious Newmark mode for a
+        first-order equation, does not drive the step size)."""
+        rtol, atol = ts.getTolerances()
+        rvec, avec = self.b.duplicate(), self.b.duplicate()
+        rvec.set(rtol)
+        avec.set(atol)
+        n = self.problem.W.dofmap.index_map.size_local * self.problem.W.dofmap.index_map_bs
+        p_owned = np.asarray(self.problem.p_map)
+        p_owned = p_owned[p_owned < n]
+        rvec.array[p_owned] = 0.0
+        avec.array[p_owned] = 1e30
+        return rvec, avec
+
+    # -- state ----------------------------------------------------------------------------
+    def set_state(self, u: np.ndarray | None = None, u_t: np.ndarray | None = None,
+                  t: float = 0.0, dt: float | None = None) -> None:
+        """Start from local arrays (owned + ghost values on W) of U and U_t at time t [s];
+        None: rest (w = 0, w_t = 0, p = pa)."""
+        for f, values in ((self.problem.u, u), (self.u_t, u_t)):
+            f.x.array[:] = 0.0 if values is None else values
+            f.x.scatter_forward()
+        self.problem.sync()
+        self.t0, self.dt0 = t, self.settings.dt_initial if dt is None else dt
+
+    def _load(self, x, f: fem.Function) -> None:
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.copy(compat.petsc_vec(f))
+        f.x.scatter_forward()
+
+    def _set_time(self, t: float) -> None:
+        s, p = self.settings, self.problem
+        p.set_tension(schedule_value(s.tension_points, t))
+        p.set_speed(schedule_value(s.speed_points, t))
+
+    # -- PETSc callbacks ------------------------------------------------------------------
+    def _residual(self, ts, t, x, xdot, xddot, b):
+        self._set_time(t)
+        for vec, f in ((x, self.problem.u), (xdot, self.u_t), (xddot, self.u_tt)):
+            self._load(vec, f)
+        bcs = self.problem.bcs
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        fem_petsc.assemble_vector(b, self.F)
+        fem_petsc.apply_lifting(b, [self.J], [bcs], [x], -1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(b, bcs, x, -1.0)
+
+    def _jacobian(self, ts, t, x, xdot, xddot, shift_v, shift_a, A, P):
+        self._set_time(t)
+        for vec, f in ((x, self.problem.u), (xdot, self.u_t), (xddot, self.u_tt)):
+            self._load(vec, f)
+        self.shift_v.value, self.shift_a.value = shift_v, shift_a
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self.J, self.problem.bcs)
+        A.assemble()
+
+    def _post_step(self, ts) -> None:
+        t = ts.getTime()
+        dt = t - ts.getPrevTime()
+        self.dt_range = [min(self.dt_range[0], dt), max(self.dt_range[1], dt)]
+        x, v = ts.getSolution2()
+        self._publish(x, v, t)
+        scale = x.norm(PETSc.NormType.NORM_INFINITY)
+        self.rate = v.norm(PETSc.NormType.NORM_INFINITY) / max(scale, 1e-300)
+        self._steady_count = self._steady_count + 1 if self.rate < self.settings.steady_tolerance else 0
+        if self.observer is not None:
+            self.observer(self, t)
+        if self._steady_count >= STEADY_STEPS:
+            ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
+
+    def _publish(self, x, v, t: float) -> None:
+        """Put the accepted state into problem.u (synced), u_t, and the schedules at t."""
+        self._set_time(t)
+        self._load(x, self.problem.u)
+        self._load(v, self.u_t)
+        self.problem.sync()
+
+    # -- run ------------------------------------------------------------------------------
+    def solve(self) -> TransientInfo:
+        """Integrate from the current state to a steady state or the final time."""
+        ts = self.ts
+        compat.petsc_vec(self.problem.u).copy(self.X)
+        compat.petsc_vec(self.u_t).copy(self.V)
+        ts.setTime(self.t0)
+        ts.setTimeStep(self.dt0)
+        ts.setStepNumber(0)
+        ts.setSolution2(self.X, self.V)
+        self._set_time(self.t0)
+        if self.observer is not None:
+            self.observer(self, self.t0)
+        start = time.perf_counter()
+        if self.t0 < self.settings.final_time:
+            ts.solve(self.X)
+        wall = time.perf_counter() - start
+        x, v = ts.getSolution2()
+        self._publish(x, v, ts.getTime())
+        return self._info(wall)
+
+    def _info(self, wall: float) -> TransientInfo:
+        ts = self.ts
+        reason = ts.getConvergedReason()
+        steady = reason == PETSc.TS.ConvergedReason.CONVERGED_USER
+        info = TransientInfo(reason >= 0, steady, reason, ts_reason_name(reason), ts.getTime(),
+                             ts.getStepNumber(), ts.getStepRejections(), ts.getSNESFailures(),
+                             ts.getSNESIterations(), ts.getKSPIterations(),
+                             float(self.dt_range[0]), float(self.dt_range[1]), float(self.rate), wall)
+        if not info.converged:
+            raise SolverError(
+                f"transient run failed: TS reason {reason} ({info.reason_name}) at t = "
+                f"{info.time_s:.6g} s after {info.steps} steps ({info.rejected_steps} rejected, "
+                f"{info.snes_failures} Newton failures, last dt = {ts.getTimeStep():.3g} s). Try "
+                f"-{self.prefix}ts_monitor -{self.prefix}snes_converged_reason to watch it, a smaller "
+                f"transient.dt_initial or transient.dt_min, more damping "
+                f"(-{self.prefix}ts_alpha_radius 0.2), more rejections (-{self.prefix}ts_max_reject), "
+                f"or restart from the last checkpoint (transient.initial_state).")
+        return info
