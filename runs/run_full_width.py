@@ -7,7 +7,9 @@
 With no scene it runs the default: the Ch. 4 full-width case of Table 4.1,
 (2LL, 2LG) = (300, 500) um, T = 0.7 N, 6 m/s. Writes DIR/fields.xdmf (+ .h5) with w, h, pc and
 pc/BWP (and p - pa, (p - pa)/BWP at speed), DIR/lateral_wrap_centre.csv and
-DIR/longitudinal_centre_land.csv, and DIR/summary.json.
+DIR/longitudinal_centre_land.csv, and DIR/summary.json. With analysis.kind = "transient" it
+integrates in time first (PETSc options under -transient_) and also writes DIR/series.xdmf
+(+ .h5), DIR/history.csv and DIR/checkpoint.npz; the fields and summary are the final state's.
 Exit status: 0 converged, 2 bad input, 3 solver failure.
 """
 from __future__ import annotations
@@ -55,7 +57,7 @@ def main(argv=None) -> int:
 
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary
-    from solver.pipeline import flying_point, solve_steady, summary
+    from solver.pipeline import flying_point, solve_steady, solve_transient, summary
     from solver.scene import SceneError, load_scene
 
     comm = MPI.COMM_WORLD
@@ -69,9 +71,14 @@ def main(argv=None) -> int:
     out_dir = Path(args.out or scene.output.directory)
     remove_stale(out_dir, comm)
     try:
-        result = solve_steady(scene, comm)
+        if scene.analysis.kind == "transient":
+            result = solve_transient(scene, comm, out_dir)
+        else:
+            result = solve_steady(scene, comm)
     except SolverError as err:
-        say(f"error: {err}\nNo results were written to {out_dir}.", file=sys.stderr)
+        kept = (" (the transient history and last checkpoint are kept)"
+                if scene.analysis.kind == "transient" else "")
+        say(f"error: {err}\nNo results were written to {out_dir}{kept}.", file=sys.stderr)
         return 3
     except ValueError as err:  # geometry parameters refused by geometry/
         say(f"error: {err}", file=sys.stderr)
@@ -86,12 +93,20 @@ def main(argv=None) -> int:
 
 def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
-    if scene.analysis.kind != "steady":
-        raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: only 'steady' is implemented")
+    if scene.analysis.kind not in ("steady", "transient"):
+        raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
+    if scene.analysis.kind == "transient" and scene.contact.model == "rigid" and scene.numerics.rigid_vi:
+        raise ValueError("numerics.rigid_vi = true: the VI is for steady dry contact only, "
+                         "not for analysis.kind = 'transient'")
 
 
 def report(figures: dict, out_dir: Path, say) -> None:
     s = figures["solver"]
+    if "transient" in figures:
+        tr = figures["transient"]
+        say(f"transient: {tr['reason_name']} at t = {tr['time_s']:.4g} s, {tr['steps']} steps "
+            f"({tr['rejected_steps']} rejected), dt {tr['dt_smallest_s']:.3g} - "
+            f"{tr['dt_largest_s']:.3g} s, {tr['wall_time_s']:.1f} s")
     say(f"converged: {s['snes_reason_name']} after {s['newton_iterations']} Newton iterations, "
         f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "
         f"{s['wall_time_s']:.1f} s")

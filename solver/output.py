@@ -25,7 +25,7 @@ def remove_stale(out_dir: Path, comm) -> None:
     """Delete results of an earlier run in ``out_dir`` before a new solve starts."""
     if comm.rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for name in FIELD_FILES + CSV_FILES + ("summary.json",):
+        for name in FIELD_FILES + CSV_FILES + ("summary.json", "series.xdmf", "series.h5"):
             (out_dir / name).unlink(missing_ok=True)
     comm.barrier()
 

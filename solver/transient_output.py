@@ -167,6 +167,7 @@ def _dof_keys(problem) -> tuple[np.ndarray, np.ndarray]:
 def save_checkpoint(path: Path, problem, u_t: fem.Function, t: float, dt: float) -> None:
     """Write U, U_t at time t [s] (and the next step dt [s]) atomically (collective)."""
     comm = problem.domain.comm
+    path = Path(path)
     index, keys = _dof_keys(problem)
     imap = problem.W.dofmap.index_map
     owned = index < imap.size_local * problem.W.dofmap.index_map_bs

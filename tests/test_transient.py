@@ -1,0 +1,156 @@
+"""Transient runs (solver/transient.py): structural dynamics against the moving-span closed form,
+the temporal order of the generalized-alpha method, checkpoint/restart, and the pipeline."""
+import dataclasses
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from solver import metrics, moving_span
+from solver.mesh import build_domain, geometry_params
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+from solver.transient import TransientSolver
+from solver.transient_output import TransientOutput, load_checkpoint, save_checkpoint
+
+SPEED = 30.0  # [m/s]: V^2 / c^2 = 0.16 with T' = 55 N/m, so the speed effect is 16 % of f_1
+FREE_SPAN = ["roller.grooved=false", "tape.width=1 mm", "operation.tension=0.055 N",
+             "analysis.hoop_stiffness=false", f"operation.tape_speed={SPEED}",
+             "numerics.h_land_edge=250 um", "numerics.h_land=500 um", "numerics.h_wrap_line=300 um",
+             "numerics.h_wrap=400 um", "numerics.h_free=400 um", "transient.steady_tolerance=0"]
+
+
+@pytest.fixture(scope="module")
+def span():
+    """The flat, tensioned, translating span with nothing under it: no wrap load (BWP = 0), no
+    hoop stiffness, no contact (P0 = 0), no air."""
+    scene = load_scene(None, FREE_SPAN)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene, air=False)
+    problem.c["bwp"].value = 0.0
+    problem.c["P0"].value = 0.0
+    t = scene.tape
+    args = (t.length, scene.tension_per_width, t.mass_per_area)
+    return scene, problem, args
+
+
+def run_span(span, steps_per_period, periods, prefix, observer=None, start=None):
+    """Fixed-step TSALPHA2 from mode 1 of the moving string (or from ``start`` = (u, u_t, t,
+    dt)); returns the solver."""
+    scene, problem, args = span
+    period = 1 / moving_span.string_frequency(1, *args, SPEED)
+    dt = period / steps_per_period * (1 + 1e-9)  # the last step is trimmed, none is added
+    settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt,
+                                   dt_min=dt / 10, dt_max=dt * 1.001)
+    PETSc.Options()[prefix + "ts_adapt_type"] = "none"
+    solver = TransientSolver(problem, settings, prefix=prefix, observer=observer)
+    x = problem.V.tabulate_dof_coordinates()[:, 0]
+    if start is None:
+        solver.set_state(*moving_span.string_mode(1, *args, SPEED, x))
+    elif start == "sine":  # smooth and compatible with w = w_xx = 0 at the supports
+        solver.set_state(np.sin(np.pi * x / scene.tape.length))
+    else:
+        solver.set_state(*start)
+    solver.solve()
+    return solver
+
+
+def test_free_vibration_matches_moving_span_frequency(span):
+    """f_1 of the translating span at V = 30 m/s against the closed form (Wickert & Mote 1990)."""
+    scene, problem, args = span
+    L = scene.tape.length
+    trace = []
+
+    def probe(solver, t):
+        trace.append((t, metrics.point_values(problem.w, np.array([[L / 2, 0.5e-3]]))[0]))
+
+    run_span(span, 80, 3.0, "fv_", probe)
+    t, w = np.array(trace).T
+    i = np.flatnonzero(np.sign(w[:-1]) * np.sign(w[1:]) < 0)
+    crossings = t[i] - w[i] * (t[i + 1] - t[i]) / (w[i + 1] - w[i])
+    f_fe = 1 / (2 * np.mean(np.diff(crossings)))
+    f_string = moving_span.string_frequency(1, *args, SPEED)
+    f_beam = moving_span.beam_frequency(1, *args, SPEED, scene.tape.bending_rigidity)
+    f_rest = moving_span.string_frequency(1, *args, 0.0)
+    print(f"f_FE {f_fe:.2f} Hz, moving beam {f_beam:.2f}, moving string {f_string:.2f}, at rest "
+          f"{f_rest:.2f}: error {f_fe / f_beam - 1:.2e}")
+    assert len(crossings) >= 5
+    assert f_beam / f_string - 1 == pytest.approx(0.0, abs=1e-3)   # bending: a small correction
+    assert f_fe / f_beam - 1 == pytest.approx(0.0, abs=2e-3)
+    assert f_fe / f_rest == pytest.approx(1 - SPEED**2 * scene.tape.mass_per_area
+                                          / scene.tension_per_width, rel=3e-3)
+    assert np.abs(w).max() == pytest.approx(1.0, rel=0.02)          # little numerical damping
+
+
+def test_time_step_refinement_is_second_order(span):
+    """Half a period from mode 1 of the moving string with 10, 20, 40 steps against a reference
+    of 320 steps: the error falls by 4 per halving. At rho_inf = 0.9; at the default 0.5 we
+    measured order reduction at V = 30 m/s (1.78, 1.34 over the same steps; 1.97, 2.03 at V = 0),
+    not yet understood."""
+    scene, problem, _ = span
+    comm = problem.domain.comm
+    states = []
+    for k, steps in enumerate((20, 40, 80, 640)):
+        PETSc.Options()[f"order{k}_ts_alpha_radius"] = 0.9
+        run_span(span, steps, 0.5, f"order{k}_")
+        states.append(problem.u.x.array.copy())
+    *runs, ref = states
+    errors = [np.sqrt(comm.allreduce(float(np.sum((a - ref) ** 2)), op=MPI.SUM)) for a in runs]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    print(f"errors against the 320-step reference {errors}, observed orders {orders}")
+    assert np.all((orders > 1.8) & (orders < 2.3))
+
+
+def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
+    """One period in one go, or half a period, a checkpoint, and the other half from it."""
+    scene, problem, _ = span
+    comm = problem.domain.comm
+    whole = run_span(span, 160, 1.0, "rs_whole_")
+    final = problem.u.x.array.copy()
+    first = run_span(span, 160, 0.5, "rs_first_")
+    path = comm.bcast(str(tmp_path / "checkpoint.npz") if comm.rank == 0 else None, root=0)
+    save_checkpoint(path, problem, first.u_t, first.ts.getTime(), first.ts.getTimeStep())
+    u, u_t, t0, dt = load_checkpoint(path, problem)
+    assert t0 == pytest.approx(first.ts.getTime(), rel=1e-14)
+    assert np.array_equal(u, problem.u.x.array) and np.array_equal(u_t, first.u_t.x.array)
+    solver = run_span(span, 160, 1.0, "rs_second_", start=(u, u_t, t0, dt))
+    assert solver.ts.getTime() == pytest.approx(whole.ts.getTime(), rel=1e-12)
+    diff = comm.allreduce(float(np.abs(problem.u.x.array - final).max()), op=MPI.MAX)
+    scale = comm.allreduce(float(np.abs(final).max()), op=MPI.MAX)
+    print(f"restart vs uninterrupted: max difference {diff / scale:.2e} of max |w|")
+    assert diff < 1e-3 * scale  # PETSc re-derives U_tt at a restart: same to O(dt^2)
+
+
+SMALL = ["--set", "tape.width=0.8 mm", "--set", "operation.tension=0.0441 N"]
+
+
+@pytest.mark.serial_only
+@pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI jobs")
+def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
+    """analysis.kind = "transient" through run_full_width.py on 2 ranks: from the dry contact at
+    rest (its own equilibrium at speed 0) it is steady at once; a restart from the checkpoint too."""
+    import json
+
+    from test_cli import COARSE, run
+    args = [*COARSE, *SMALL, "--set", "analysis.kind=transient", "--set", "transient.initial_state=dry",
+            "--set", "transient.steady_tolerance=1e-3 1/s", "--out", str(tmp_path)]
+    proc = run(args, ranks=2)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    tr = summary["transient"]
+    assert tr["steady"] and tr["reason_name"] == "CONVERGED_USER" and tr["steps"] >= 3
+    for name in ("series.xdmf", "series.h5", "history.csv", "checkpoint.npz", "fields.xdmf"):
+        assert (tmp_path / name).exists(), name
+    assert not list(tmp_path.glob("*.tmp*"))
+    history = np.loadtxt(tmp_path / "history.csv", delimiter=",", skiprows=1)
+    assert history.shape[1] == 8 and history[-1, 4] == pytest.approx(summary["traction_ratio"], rel=1e-9)
+    assert history[-1, 5] == pytest.approx(summary["flying_height_m"], rel=1e-9)
+    with np.load(tmp_path / "checkpoint.npz") as ck:
+        assert float(ck["t"]) == pytest.approx(tr["time_s"], rel=1e-12)
+    again = tmp_path / "again"
+    proc = run([*args[:-1], str(again), "--set", f"transient.initial_state={tmp_path / 'checkpoint.npz'}"],
+               ranks=1)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    second = json.loads((again / "summary.json").read_text())
+    assert second["transient"]["time_s"] > tr["time_s"]
+    assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
