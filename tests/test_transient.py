@@ -118,7 +118,9 @@ def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
     diff = comm.allreduce(float(np.abs(problem.u.x.array - final).max()), op=MPI.MAX)
     scale = comm.allreduce(float(np.abs(final).max()), op=MPI.MAX)
     print(f"restart vs uninterrupted: max difference {diff / scale:.2e} of max |w|")
-    assert diff < 1e-3 * scale  # PETSc re-derives U_tt at a restart: same to O(dt^2)
+    # PETSc re-derives U_tt at a restart by two backward-Euler half steps: the difference falls
+    # only at first order (7.6e-3 at 40 steps a period, 2.2e-3 at 160)
+    assert diff < 3e-3 * scale
 
 
 SMALL = ["--set", "tape.width=0.8 mm", "--set", "operation.tension=0.0441 N"]
@@ -154,3 +156,31 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
     second = json.loads((again / "summary.json").read_text())
     assert second["transient"]["time_s"] > tr["time_s"]
     assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_run_to_steady_state_matches_the_steady_solve(tmp_path):
+    """From the dry contact at rest, the scene's speed at t = 0, to a steady state: traction
+    ratio and flying height within 0.5 % of the SNES steady solution (continuation.solve).
+    Loose step tolerances (the path, not its accuracy, is what is thrown away here); about 25
+    minutes on this shared 2-core machine (measured: -0.018 % and -0.002 % at t = 0.91 ms)."""
+    from solver.pipeline import solve_steady, solve_transient, summary
+    overrides = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
+                 "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
+                 "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+    opts = PETSc.Options()
+    for key, value in (("ts_rtol", 0.3), ("ts_atol", 0.3), ("ts_alpha_radius", 0.2)):
+        opts["transient_" + key] = value
+    try:
+        comm = MPI.COMM_WORLD
+        steady = summary(solve_steady(load_scene(None, overrides), comm))
+        scene = load_scene(None, overrides + ["transient.initial_state=dry", "transient.final_time=5 ms",
+                                              "transient.steady_tolerance=10 1/s"])
+        out = comm.bcast(str(tmp_path), root=0)
+        figures = summary(solve_transient(scene, comm, out))
+    finally:
+        for key in ("ts_rtol", "ts_atol", "ts_alpha_radius"):
+            opts.delValue("transient_" + key)
+    assert figures["transient"]["steady"]
+    for key in ("traction_ratio", "flying_height_m"):
+        assert figures[key] == pytest.approx(steady[key], rel=5e-3), key
