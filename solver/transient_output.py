@@ -81,7 +81,7 @@ class TransientOutput:
         self.fields = self._field_expressions()
         self.xdmf = None
         self.next_output = self.next_checkpoint = 0.0
-        self.last = None
+        self.last = self.series_t = None
 
     def _field_expressions(self) -> list[tuple[fem.Function, fem.Expression]]:
         p, V1 = self.problem, self.V1
@@ -121,6 +121,7 @@ class TransientOutput:
             self.next_checkpoint = t + self.settings.checkpoint_interval
 
     def write_series(self, t: float) -> None:
+        self.series_t = t
         for f, expr in self.fields:
             f.interpolate(expr)
             self.xdmf.write_function(f, t)
@@ -128,9 +129,8 @@ class TransientOutput:
     def close(self, solver) -> None:
         """Last series entry and checkpoint, then the series is renamed into place."""
         t = solver.ts.getTime()
-        if self.last is None or t != self.last or t < self.next_output - self.settings.output_interval:
-            pass
-        self.write_series(t)
+        if t != self.series_t:  # one entry per time: HDF5 refuses a second dataset of that name
+            self.write_series(t)
         save_checkpoint(self.out_dir / CHECKPOINT, self.problem, solver.u_t, t, solver.ts.getTimeStep())
         self.xdmf.close()
         self.comm.barrier()
