@@ -162,8 +162,9 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
 def test_run_to_steady_state_matches_the_steady_solve(tmp_path):
     """From the dry contact at rest, the scene's speed at t = 0, to a steady state: traction
     ratio and flying height within 0.5 % of the SNES steady solution (continuation.solve).
-    Loose step tolerances (the path, not its accuracy, is what is thrown away here); about 25
-    minutes on this shared 2-core machine (measured: -0.018 % and -0.002 % at t = 0.91 ms)."""
+    Loose step tolerances (the path, not its accuracy, is what is thrown away here); measured in
+    a script with these settings: steady at 1.13 ms, 186 steps, 325 s on this shared 2-core
+    machine, -0.002 % (traction) and 0.000 % (flying height). Not yet run as this test."""
     from solver.pipeline import solve_steady, solve_transient, summary
     overrides = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
                  "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
