@@ -21,7 +21,7 @@ STAMP := $(VENV)/.groovefoil-installed
 NP ?= 2
 OUT ?= results
 
-.PHONY: setup system venv test test-serial test-mpi run clean
+.PHONY: setup system venv test test-serial test-mpi test-long run clean
 
 setup: $(STAMP)
 
@@ -48,10 +48,13 @@ $(STAMP): pyproject.toml Makefile
 test: test-serial test-mpi
 
 test-serial: setup
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -m "not long" tests
 
 test-mpi: setup
-	mpirun -n 2 $(PY) -m pytest -q -m "not serial_only" -p no:cacheprovider --color=no tests
+	mpirun -n 2 $(PY) -m pytest -q -m "not serial_only and not long" -p no:cacheprovider --color=no tests
+
+test-long: setup
+	$(PY) -m pytest -q -m long tests
 
 RUN_ARGS ?=
 run: setup

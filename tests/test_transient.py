@@ -158,7 +158,7 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
     assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
 
 
-@pytest.mark.slow
+@pytest.mark.long
 def test_run_to_steady_state_matches_the_steady_solve(tmp_path):
     """From the dry contact at rest, the scene's speed at t = 0, to a steady state: traction
     ratio and flying height within 0.5 % of the SNES steady solution (continuation.solve).
