@@ -66,12 +66,28 @@ def count_extrema(values: np.ndarray, ignore: float) -> int:
 
 
 def richardson(values, ratio):
-    """(order, extrapolated value) from three values on meshes refined by ``ratio``."""
+    """(order, extrapolated value) from three values on meshes refined by ``ratio``; order nan
+    when the three are not monotone (no asymptotic range to extrapolate from)."""
     f1, f2, f3 = values  # coarse -> fine
     if (f2 - f3) == 0 or (f1 - f2) / (f2 - f3) <= 0:
         return float("nan"), f3
     order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
     return order, f3 + (f3 - f2) / (ratio**order - 1)
+
+
+def error_estimate(rows, factors, key, ratio) -> str:
+    """The default mesh's relative error against the Richardson extrapolation, or, where the
+    finest three levels are not in the asymptotic range (order nan or outside [0.5, 8]), the
+    largest relative change between them, said as such."""
+    values = [r[key] for r in rows[-3:]]
+    order, extrapolated = richardson(values, ratio)
+    default = next((r[key] for r, fac in zip(rows, factors) if fac == 1.0), float("nan"))
+    if 0.5 <= order <= 8:
+        return (f"observed order {order:.2f}, extrapolated {extrapolated:.6g}, default mesh "
+                f"{default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
+    spread = max(values) - min(values)
+    return (f"not in the asymptotic range (order {order:.2f}): finest three {', '.join(f'{v:.6g}' for v in values)}, "
+            f"default mesh {default:.6g}, spread {spread / abs(values[-1]):.2%} of the finest (error bound)")
 
 
 def main() -> None:
@@ -96,11 +112,7 @@ def main() -> None:
         ratio = args.factors[-2] / args.factors[-1]
         say(f"\nRichardson from the finest three levels (refinement ratio {ratio:.3f}):")
         for key in FIGURES:
-            order, extrapolated = richardson([r[key] for r in rows[-3:]], ratio)
-            default = next((r[key] for r, fac in zip(rows, args.factors) if fac == 1.0), float("nan"))
-            say(f"- {key}: observed order {order:.2f}, extrapolated {extrapolated:.6g}, "
-                f"default mesh {default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
-
+            say(f"- {key}: {error_estimate(rows, args.factors, key, ratio)}")
 
 if __name__ == "__main__":
     main()
