@@ -18,17 +18,26 @@ MAX_RATIO = 4.0          # largest speed ratio between continuation steps
 STEP_RTOL = 1e-5         # intermediate states are only starting points: solve them loosely
 
 
-def solve(problem, scene) -> SolveInfo:
-    """Dry contact at rest, then (with air) up to the scene's speed."""
+def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
+    """Dry contact at rest, then (with air) up to the scene's speed.
+
+    ``start_fraction`` > 0 is a warm start: the problem's state is taken as converged at that
+    fraction of the scene's speeds (e.g. the previous speed of a sweep over V, after
+    ``problem.retarget(scene)``: start_fraction = V_previous / V), the dry solve is skipped and
+    the speed ramp begins there. 0 (the default) starts from rest as before."""
     n = scene.numerics
     if problem.rigid and n.rigid_vi and problem.with_air:
         raise ValueError("numerics.rigid_vi = true: the VI is available for dry contact only "
                          "(speed 0); use the penalty rigid model with air")
+    if not 0.0 <= start_fraction <= 1.0 or (start_fraction > 0 and not problem.with_air):
+        raise ValueError(f"start_fraction = {start_fraction:g}: must be in [0, 1], and 0 without air")
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
-    problem.set_speed(0.0)
-    steps = _dry(problem, solver, n, final=not problem.with_air)
+    steps = []
+    if start_fraction == 0.0:
+        problem.set_speed(0.0)
+        steps = _dry(problem, solver, n, final=not problem.with_air)
     if problem.with_air:
-        steps += _speed(problem, solver, scene)
+        steps += _speed(problem, solver, scene, start_fraction)
     last = steps[-1]
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in steps), sum(s.linear_iterations for s in steps),
@@ -52,13 +61,15 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
     return steps
 
 
-def _speed(problem, solver, scene) -> list[SolveInfo]:
-    """Geometric ramp of the speed: fractions FIRST_SPEED, x4, x16 ... up to 1; a failed step
-    is undone and retried with the square root of the ratio (or, before the first success,
-    with a quarter of the fraction)."""
+def _speed(problem, solver, scene, start: float = 0.0) -> list[SolveInfo]:
+    """Geometric ramp of the speed: fractions FIRST_SPEED, x4, x16 ... up to 1 (from ``start``
+    > 0, a converged state at that fraction: start x4 ... up to 1); a failed step is undone and
+    retried with the square root of the ratio (or, before the first success from rest, with a
+    quarter of the fraction)."""
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
-    done, target, ratio, steps = 0.0, FIRST_SPEED, 4.0, []
+    target = FIRST_SPEED if start == 0.0 else min(1.0, start * MAX_RATIO)
+    done, ratio, steps = start, 4.0, []
     while True:
         problem.set_speed(target)
         try:

@@ -22,7 +22,7 @@ from solver.air import reynolds_form
 from solver.contact import (PENALTY_DEPTHS, PENALTY_PRESSURE, asperity_clearance, asperity_pressure,
                             guide_recess, penalty_clearance, penalty_pressure)
 from solver.mesh import AIR_CELLS, Domain
-from solver.scene import Scene
+from solver.scene import TABLES, Scene
 from solver.shell import bending_form, membrane_form
 
 LENGTH_SCALE = 1e-6  # [m]: w_hat = w / LENGTH_SCALE
@@ -89,16 +89,40 @@ class TapeProblem:
             D=t.bending_rigidity, nu=nu,
             Ds=t.youngs_modulus * t.thickness / (s.roller.radius**2 * (1 - nu**2))
             * float(s.analysis.hoop_stiffness),
-            tension_eff=s.tension_per_width - t.mass_per_area * s.operation.tape_speed**2,
-            bwp=s.belt_wrap_pressure, P0=s.contact.compliance, sigma=s.contact.engagement_height,
+            P0=s.contact.compliance, sigma=s.contact.engagement_height,
             P_pen=PENALTY_PRESSURE, delta=PENALTY_DEPTHS[0],
             alpha=s.numerics.penalty * (s.numerics.degree - 1) * s.numerics.degree / 2,
-            W=LENGTH_SCALE, scale=1.0 / s.belt_wrap_pressure,
-            mu=s.air.viscosity, lam=s.air.mean_free_path, pa=s.air.ambient_pressure,
-            h_floor=s.air.film_floor, U=s.operation.tape_speed + s.roller_speed,
-            air_scale=t.length / (6 * s.air.viscosity * max(s.operation.tape_speed + s.roller_speed, 1e-3)
-                                  * LENGTH_SCALE))
+            W=LENGTH_SCALE, mu=s.air.viscosity, lam=s.air.mean_free_path, pa=s.air.ambient_pressure,
+            h_floor=s.air.film_floor, **self._operation_values(s))
         return {k: _const(mesh, v) for k, v in values.items()}
+
+    @staticmethod
+    def _operation_values(s: Scene) -> dict[str, float]:
+        """The constants that depend on [operation] (tension, speeds) at the scene's full speed:
+        tension_eff [N/m], bwp [Pa], scale [1/Pa], U [m/s], air_scale (Reynolds scaling)."""
+        t, speed = s.tape, s.operation.tape_speed + s.roller_speed
+        return dict(tension_eff=s.tension_per_width - t.mass_per_area * s.operation.tape_speed**2,
+                    bwp=s.belt_wrap_pressure, scale=1.0 / s.belt_wrap_pressure, U=speed,
+                    air_scale=t.length / (6 * s.air.viscosity * max(speed, 1e-3) * LENGTH_SCALE))
+
+    def retarget(self, scene: Scene) -> None:
+        """Point the problem at ``scene``, which differs from the current one in [operation]
+        (tension, tape and roller speed [m/s]) and [output] only: the operation constants
+        (tension_eff, bwp, scale, U, air_scale) take the new scene's values at its full speed, the
+        state ``u`` is kept (a warm start for ``continuation.solve(..., start_fraction=...)``) and
+        no form is recompiled. Raises ValueError if any other table differs (the mesh, spaces and
+        forms belong to the old scene) or if the new scene has no speed while the problem carries
+        air (or the other way round)."""
+        changed = [name for name in TABLES if name not in ("operation", "output")
+                   and getattr(scene, name) != getattr(self.scene, name)]
+        if changed:
+            raise ValueError("retarget: only [operation] may change; these differ: " + ", ".join(changed))
+        if (scene.operation.tape_speed + scene.roller_speed > 0) != self.with_air:
+            raise ValueError("retarget: the new speed would switch the air film "
+                             f"{'off' if self.with_air else 'on'}; build a new TapeProblem")
+        self.scene = scene
+        for key, value in self._operation_values(scene).items():
+            self.c[key].value = value
 
     def set_speed(self, fraction: float) -> None:
         """Run at ``fraction`` of the scene's tape and roller speeds (a continuation step)."""
