@@ -1,0 +1,242 @@
+#!/usr/bin/env python3
+"""Traction map (Ch. 5, Fig. 5.15): sweep land width, groove width, tension and tape speed.
+
+    mpirun -n 2 python traction_map.py [SCENE.toml] [--out DIR] [--group-size N] [--quick]
+        [--land-widths 50,300,600] [--groove-widths 50,300,600] [--speeds 0.5,1,2,4,6]
+        [--tensions 0.3,0.5,0.7] [--set table.key=value ...] [--retry-failed] [--strict]
+        [PETSc options]
+
+The scene (default runs/ch5_traction_map.toml, the Table 5.1 tape) gives everything but
+the grid: (2LL, 2LG) over the product of the land and groove widths [um], tape speed V [m/s]
+(roller speed = V), tension T [N]. COMM_WORLD is split into sub-communicators of --group-size
+ranks; each solves whole case groups (one (2LL, 2LG, T), its speeds increasing, each
+warm-started from the previous one). After each round of groups rank 0 writes
+DIR/traction_map.json and .csv atomically; at the end DIR/traction_map.png and .pdf.
+Rerunning into the same DIR skips the cases already there (same scene and inputs).
+Exit status: 0 the table is complete (failed cases included, counted), 2 bad input,
+3 with --strict when a case of the grid failed.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+from run_full_width import split_petsc
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
+FULL = dict(land_widths=[50.0, 300.0, 600.0], groove_widths=[50.0, 300.0, 600.0],
+            speeds=[0.5, 1.0, 2.0, 4.0, 6.0], tensions=[0.3, 0.5, 0.7])
+QUICK = dict(land_widths=[300.0], groove_widths=[300.0, 600.0], speeds=[1.0, 2.0], tensions=[0.5])
+
+
+def _numbers(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
+    if not values or min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected positive numbers")
+    return values
+
+
+def parse_args(argv: list[str]):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="base scene TOML")
+    parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
+    parser.add_argument("--group-size", type=int, default=1, help="ranks per sub-communicator")
+    parser.add_argument("--quick", action="store_true", help="the small test grid: (2LL, 2LG) in "
+                        "{300} x {300, 600} um, V in {1, 2} m/s, T = 0.5 N")
+    for name, unit in (("land-widths", "um"), ("groove-widths", "um"), ("speeds", "m/s"),
+                       ("tensions", "N")):
+        parser.add_argument(f"--{name}", type=_numbers, default=None, help=f"comma list [{unit}]")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="solve again the cases the table records as failed")
+    parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    own, petsc_args = split_petsc(argv)
+    return parser.parse_args(own), petsc_args
+
+
+def grid_cases(args) -> list:
+    """The cases of the grid (SI), from --quick or the full grid and the explicit lists."""
+    from solver.sweep import Case
+    base = QUICK if args.quick else FULL
+    lists = {k: getattr(args, k) or v for k, v in base.items()}
+    return [Case(ll * 1e-6, lg * 1e-6, t, v) for ll, lg, t, v in itertools.product(
+        lists["land_widths"], lists["groove_widths"], lists["tensions"], lists["speeds"])]
+
+
+def load_sweep(args, cases, world):
+    """The Sweep (base scene) with every case's scene checked; raises SceneError/ValueError."""
+    from solver.sweep import Sweep
+    try:
+        data = tomllib.loads(Path(args.scene).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"scene file {args.scene!r} does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"scene file {args.scene!r} is not valid TOML: {err}") from None
+    sweep = Sweep(data, args.overrides)
+    for case in cases:
+        sweep.scene(case)
+    if args.group_size < 1 or world.size % args.group_size:
+        raise ValueError(f"--group-size {args.group_size} must divide the {world.size} MPI ranks")
+    return sweep
+
+
+def main(argv=None) -> int:
+    args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    from mpi4py import MPI
+    from petsc4py import PETSc
+    PETSc.Options().insertString(" ".join(petsc_args))
+    from solver.scene import SceneError
+    from solver import sweep as sw
+
+    world, start = MPI.COMM_WORLD, time.perf_counter()
+    say = print if world.rank == 0 else (lambda *a, **k: None)
+    cases = grid_cases(args)
+    try:
+        sweep = load_sweep(args, cases, world)
+    except (SceneError, ValueError) as err:
+        say(f"error: {err}", file=sys.stderr)
+        return 2
+    out_dir = Path(args.out or sweep.base.output.directory)
+    table = world.bcast(sw.read_table(out_dir) if world.rank == 0 else None, root=0)
+    if table is not None and table.get("scene_id") != sweep.scene_id:
+        say(f"error: {out_dir / sw.TABLE_JSON} holds a sweep of another scene (scene_id "
+            f"{table.get('scene_id')}, this one {sweep.scene_id}): use another --out", file=sys.stderr)
+        return 2
+    rows, done, keys = _resume(table, cases, sweep.scene_id, args.retry_failed)
+    skipped = sum(case.key(sweep.scene_id) in done for case in cases)
+    failed_kept = sum(1 for r in rows if _row_key(r) in keys and not r["converged"])
+    say(f"traction map: {len(cases)} cases, scene {sweep.scene_id}, {world.size} rank(s) in "
+        f"sub-communicators of {args.group_size}; skipping {skipped} finished cases"
+        + (f" ({failed_kept} of them failed; --retry-failed solves them again)" if failed_kept else ""))
+    run_id = world.bcast(f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}" if world.rank == 0
+                         else None, root=0)
+    rows = _run_rounds(sweep, cases, done, rows, out_dir, args.group_size, run_id, start, say)
+    failed = world.bcast(sum(1 for r in rows if _row_key(r) in keys and not r["converged"])
+                         if world.rank == 0 else None, root=0)
+    if world.rank == 0:
+        sw.write_table(rows, out_dir, _meta(sweep))
+        plot_map([r for r in rows if _row_key(r) in keys], out_dir)
+    say(f"done: {len(cases)} cases, {failed} failed, {time.perf_counter() - start:.1f} s; wrote "
+        f"{out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
+    return 3 if (args.strict and failed) else 0
+
+
+def _row_key(row: dict) -> tuple:
+    from solver.sweep import Case
+    return Case(row["land_width_m"], row["groove_width_m"], row["tension_N"],
+                row["tape_speed_m_s"]).key(row["scene_id"])
+
+
+def _resume(table, cases, scene_id: str, retry_failed: bool) -> tuple[list[dict], set, set]:
+    """Rows to keep, keys of the finished cases of the grid, keys of the whole grid."""
+    keys = {case.key(scene_id) for case in cases}
+    rows = table["rows"] if table else []
+    keep = [r for r in rows if _row_key(r) not in keys or r["converged"] or not retry_failed]
+    done = {_row_key(r) for r in keep} & keys
+    return keep, done, keys
+
+
+def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say) -> list[dict]:
+    """Split COMM_WORLD, solve the missing groups round by round, gather and write the table
+    on rank 0 after each round; return the rows (complete on rank 0)."""
+    from mpi4py import MPI
+    from solver import sweep as sw
+    world = MPI.COMM_WORLD
+    n_sub, color = world.size // group_size, world.rank // group_size
+    sub = world.Split(color, world.rank)
+    groups = sw.groups_to_solve(cases, done, sweep.scene_id)
+    rounds = sw.schedule(groups, [sw.estimated_cost(g, sweep.base) for g in groups], n_sub)
+    n_done = len(done)
+    for k, work in enumerate(rounds):
+        mine = sw.solve_group(work[color], sweep, sub, run_id) if work[color] else []
+        gathered = world.gather(mine if sub.rank == 0 else [], root=0)
+        if world.rank == 0:
+            new = [row for part in gathered for row in part]
+            rows = rows + new
+            sw.write_table(rows, out_dir, _meta(sweep))
+            n_done += len(new)
+            for r in new:
+                say(_row_line(r))
+            say(f"progress: {n_done}/{len(cases)} cases done, round {k + 1}/{len(rounds)}, "
+                f"{sum(not r['converged'] for r in new)} failed this round, elapsed "
+                f"{time.perf_counter() - start:.1f} s", flush=True)
+    sub.Free()
+    return rows
+
+
+def _row_line(r: dict) -> str:
+    head = (f"  (2LL, 2LG) = ({r['land_width_m'] * 1e6:g}, {r['groove_width_m'] * 1e6:g}) um, "
+            f"T = {r['tension_N']:g} N, V = {r['tape_speed_m_s']:g} m/s: ")
+    if not r["converged"]:
+        return head + f"FAILED ({r['message'][:160]})"
+    return head + (f"traction ratio {r['traction_ratio']:.4f}, flying height "
+                   f"{r['flying_height_m'] * 1e9:.1f} nm, {r['newton_iterations']} Newton its"
+                   f"{' (warm)' if r['warm_start'] else ''}, {r['wall_time_s']:.1f} s")
+
+
+def _meta(sweep) -> dict:
+    from solver.sweep import SWEPT
+    base = sweep.base.to_dict()
+    for table, key in SWEPT:
+        base[table].pop(key)
+    return {"scene_id": sweep.scene_id, "base_scene": base, "overrides": sweep.overrides,
+            "swept": [f"{t}.{k}" for t, k in SWEPT]}
+
+
+def plot_map(rows: list[dict], out_dir: Path) -> None:
+    """Fig. 5.15: per tension, the traction ratio over (2LL, 2LG) (rows) against speed
+    (columns); failed cases are marked. Writes traction_map.png and .pdf (rank 0 only)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    tensions = sorted({r["tension_N"] for r in rows})
+    geoms = sorted({(r["land_width_m"], r["groove_width_m"]) for r in rows})
+    speeds = sorted({r["tape_speed_m_s"] for r in rows})
+    if not rows:
+        return
+    fig, axes = plt.subplots(1, len(tensions), figsize=(2.6 + 1.1 * len(speeds) * len(tensions),
+                             1.2 + 0.45 * len(geoms)), squeeze=False, constrained_layout=True)
+    for ax, tension in zip(axes[0], tensions):
+        grid = np.full((len(geoms), len(speeds)), np.nan)
+        for r in rows:
+            if r["tension_N"] == tension and r["converged"]:
+                grid[geoms.index((r["land_width_m"], r["groove_width_m"])),
+                     speeds.index(r["tape_speed_m_s"])] = r["traction_ratio"]
+        image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+        for (i, j), value in np.ndenumerate(grid):
+            ax.text(j, i, "failed" if np.isnan(value) else f"{value:.2f}", ha="center", va="center",
+                    fontsize=7)
+        ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
+        ax.set_yticks(range(len(geoms)), [f"({a * 1e6:g}, {b * 1e6:g})" for a, b in geoms])
+        ax.set_xlabel("tape speed V [m/s]")
+        ax.set_title(f"T = {tension:g} N")
+    axes[0][0].set_ylabel("(2LL, 2LG) [um]")
+    fig.colorbar(image, ax=axes[0].tolist(), label="traction ratio mu_e / mu_s\n(1 kept, 0 lost)")
+    for ext in ("png", "pdf"):
+        tmp = out_dir / f"traction_map.tmp.{ext}"
+        fig.savefig(tmp, dpi=150)
+        tmp.replace(out_dir / f"traction_map.{ext}")
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except Exception:  # an error on one rank must not leave the others waiting forever
+        import traceback
+
+        from mpi4py import MPI
+        traceback.print_exc()
+        MPI.COMM_WORLD.Abort(4)

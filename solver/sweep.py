@@ -1,0 +1,216 @@
+"""Parameter sweeps over land width, groove width, tension and tape speed (the Ch. 5 traction map).
+
+A *case* is one (2LL, 2LG, T, V); a *case group* is one (2LL, 2LG, T) with its speeds. A group is
+solved on one mesh and one TapeProblem, its speeds in increasing order, each warm-started from the
+previous converged speed (``TapeProblem.retarget`` + ``continuation.solve(start_fraction=...)``:
+constants only, no form is recompiled). A case that does not converge is recorded with
+``converged = False`` and its message; the next speed of its group restarts from rest.
+
+The table (one row per case, SI units in the column names) lives in ``traction_map.json``
+(authoritative, read on resume) and ``traction_map.csv``; both are written atomically.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from solver import continuation
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import SolverError
+from solver.pipeline import SteadyResult, summary
+from solver.problem import TapeProblem
+from solver.scene import Scene, SceneError, build_scene
+from solver import metrics
+
+TABLE_JSON, TABLE_CSV = "traction_map.json", "traction_map.csv"
+SWEPT = (("roller", "land_width"), ("roller", "groove_width"), ("operation", "tension"),
+         ("operation", "tape_speed"), ("operation", "roller_speed"))
+INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
+FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
+           "air_overpressure_over_bwp_centre", "belt_wrap_pressure_Pa")
+COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, "newton_iterations",
+           "continuation_steps", "warm_start", "wall_time_s", "ranks", "run_id", "message")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One point of the grid (SI): full land and groove widths [m], tension [N], tape speed [m/s]
+    (the roller turns with the tape)."""
+    land_width: float
+    groove_width: float
+    tension: float
+    tape_speed: float
+
+    def key(self, scene_id: str) -> tuple:
+        """What a finished row must match to be skipped on resume."""
+        return (scene_id, *(float(f"{v:.12g}") for v in dataclasses.astuple(self)))
+
+
+@dataclass(frozen=True)
+class Group:
+    """One (2LL, 2LG, T) with the speeds still to solve, increasing."""
+    land_width: float
+    groove_width: float
+    tension: float
+    speeds: tuple[float, ...]
+
+    def cases(self) -> list[Case]:
+        return [Case(self.land_width, self.groove_width, self.tension, v) for v in self.speeds]
+
+
+class Sweep:
+    """The base scene (TOML tables + user overrides) and the grid's scenes derived from it."""
+
+    def __init__(self, data: dict, overrides: list[str]):
+        for text in overrides:
+            dotted = text.split("=", 1)[0].strip()
+            if tuple(dotted.split(".", 1)) in SWEPT:
+                raise SceneError(f"--set {text!r}: {dotted} is swept; give the grid instead "
+                                 "(--land-widths, --groove-widths, --tensions, --speeds)")
+        self.data, self.overrides = copy.deepcopy(data), list(overrides)
+        self.base = build_scene(self.data, self.overrides)
+        self.scene_id = scene_id(self.base)
+
+    def scene(self, case: Case) -> Scene:
+        """The validated scene of one case (raises SceneError or ValueError for a bad point)."""
+        data = copy.deepcopy(self.data)
+        for (table, key), value in zip(SWEPT, (case.land_width, case.groove_width, case.tension,
+                                               case.tape_speed, case.tape_speed)):
+            data.setdefault(table, {})[key] = value
+        scene = build_scene(data, self.overrides)
+        geometry_params(scene)  # the geometry's own checks, on every rank, before any gmsh call
+        return scene
+
+
+def scene_id(scene: Scene) -> str:
+    """Short hash of every scene value except the swept ones and [output]."""
+    values = scene.to_dict()
+    values.pop("output")
+    for table, key in SWEPT:
+        values[table].pop(key)
+    text = json.dumps(values, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def groups_to_solve(cases: list[Case], done: set[tuple], sweep_id: str) -> list[Group]:
+    """The case groups with at least one case not in ``done``, each with its missing speeds."""
+    todo: dict[tuple, list[float]] = {}
+    for case in cases:
+        if case.key(sweep_id) not in done:
+            todo.setdefault((case.land_width, case.groove_width, case.tension), []).append(case.tape_speed)
+    return [Group(*k, tuple(sorted(set(v)))) for k, v in todo.items()]
+
+
+def estimated_cost(group: Group, scene: Scene) -> float:
+    """Relative cost of a group: lateral cells (lands x (interior + graded edges) + grooves) times
+    its speeds. A crude proxy for ordering the work only."""
+    n = scene.numerics
+    pitches = scene.tape.width / (group.land_width + group.groove_width)
+    grading = 4 * math.log(max(n.h_land / n.h_land_edge, 1.0) + 1.0) / math.log(max(n.growth, 1.01))
+    return pitches * (group.land_width / n.h_land + group.groove_width / n.h_groove + grading) \
+        * len(group.speeds)
+
+
+def schedule(groups: list[Group], costs: list[float], n_sub: int) -> list[list[Group | None]]:
+    """Rounds of work: round r gives sub-communicator s the group at r * n_sub + s of the groups
+    sorted by decreasing cost, so the groups of one round cost alike (None: idle)."""
+    order = [g for _, g in sorted(zip(costs, groups), key=lambda cg: -cg[0])]
+    rounds = []
+    for start in range(0, len(order), n_sub):
+        chunk = order[start:start + n_sub]
+        rounds.append(chunk + [None] * (n_sub - len(chunk)))
+    return rounds
+
+
+def solve_group(group: Group, sweep: Sweep, comm, run_id: str) -> list[dict]:
+    """Solve one group's speeds in increasing order on one mesh (collective on ``comm``); return
+    one row per case (identical on every rank of ``comm``)."""
+    rows, problem, domain, previous = [], None, None, 0.0
+    for case in group.cases():
+        start = time.perf_counter()
+        scene = sweep.scene(case)
+        warm = problem is not None and previous > 0.0
+        try:
+            if domain is None:
+                domain = build_domain(geometry_params(scene), comm)
+            if problem is None:
+                problem = TapeProblem(domain, scene)
+            else:
+                problem.retarget(scene)
+            if not warm:
+                _rest(problem)
+            info = continuation.solve(problem, scene, start_fraction=previous / case.tape_speed if warm else 0.0)
+            figures = summary(SteadyResult(scene, domain, problem, info, metrics.owned_data(problem), 0.0))
+            previous = case.tape_speed
+            row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, "")
+        except SolverError as err:
+            previous = 0.0  # the next speed starts from rest
+            row = _row(case, None, warm, None, None, str(err))
+        row.update(scene_id=sweep.scene_id, run_id=run_id, ranks=comm.size,
+                   wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
+        rows.append(row)
+    return rows
+
+
+def _max():
+    from mpi4py import MPI
+    return MPI.MAX
+
+
+def _rest(problem: TapeProblem) -> None:
+    """Back to the initial state (tape resting on the lands, ambient pressure)."""
+    problem.u.x.array[:] = 0.0
+    problem.initial_guess()
+
+
+def _row(case: Case, figures: dict | None, warm: bool, newton: int | None, steps: int | None,
+         message: str) -> dict:
+    row = dict(zip(INPUTS, dataclasses.astuple(case)), roller_speed_m_s=case.tape_speed,
+               converged=figures is not None, warm_start=warm, newton_iterations=newton,
+               continuation_steps=steps, message=message)
+    row.update({k: (figures[k] if figures else None) for k in FIGURES})
+    return row
+
+
+# -- the table ----------------------------------------------------------------------------
+def read_table(out_dir: Path) -> dict | None:
+    """The JSON table of an earlier run in ``out_dir`` (None if there is none)."""
+    path = out_dir / TABLE_JSON
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def sort_rows(rows: list[dict]) -> list[dict]:
+    return sorted(rows, key=lambda r: (r["tension_N"], r["land_width_m"], r["groove_width_m"],
+                                       r["tape_speed_m_s"]))
+
+
+def write_table(rows: list[dict], out_dir: Path, meta: dict) -> None:
+    """Write ``traction_map.json`` (meta + rows) and ``traction_map.csv`` atomically (one rank)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = sort_rows(rows)
+    _atomic(out_dir / TABLE_JSON, lambda f: json.dump({**meta, "rows": rows}, f, indent=1))
+
+    def csv_rows(f):
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in COLUMNS})
+    _atomic(out_dir / TABLE_CSV, csv_rows)
+
+
+def _atomic(path: Path, write: Callable) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
