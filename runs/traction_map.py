@@ -32,7 +32,7 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
 FULL = dict(land_widths=[50.0, 300.0, 600.0], groove_widths=[50.0, 300.0, 600.0],
             speeds=[0.5, 1.0, 2.0, 4.0, 6.0], tensions=[0.3, 0.5, 0.7])
-QUICK = dict(land_widths=[300.0], groove_widths=[300.0, 600.0], speeds=[1.0, 2.0], tensions=[0.5])
+QUICK = dict(land_widths=[300.0, 600.0], groove_widths=[600.0], speeds=[1.0, 2.0], tensions=[0.5])
 
 
 def _numbers(text: str) -> list[float]:
@@ -54,7 +54,7 @@ def parse_args(argv: list[str]):
                         metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
     parser.add_argument("--group-size", type=int, default=1, help="ranks per sub-communicator")
     parser.add_argument("--quick", action="store_true", help="the small test grid: (2LL, 2LG) in "
-                        "{300} x {300, 600} um, V in {1, 2} m/s, T = 0.5 N")
+                        "{300, 600} x {600} um, V in {1, 2} m/s, T = 0.5 N")
     for name, unit in (("land-widths", "um"), ("groove-widths", "um"), ("speeds", "m/s"),
                        ("tensions", "N")):
         parser.add_argument(f"--{name}", type=_numbers, default=None, help=f"comma list [{unit}]")
@@ -159,7 +159,7 @@ def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, sa
     rounds = sw.schedule(groups, [sw.estimated_cost(g, sweep.base) for g in groups], n_sub)
     n_done = len(done)
     for k, work in enumerate(rounds):
-        mine = sw.solve_group(work[color], sweep, sub, run_id) if work[color] else []
+        mine = sw.solve_group(work[color], sweep, sub, run_id, color) if work[color] else []
         gathered = world.gather(mine if sub.rank == 0 else [], root=0)
         if world.rank == 0:
             new = [row for part in gathered for row in part]

@@ -68,8 +68,9 @@ def _speed(problem, solver, scene, start: float = 0.0) -> list[SolveInfo]:
     quarter of the fraction)."""
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
-    target = FIRST_SPEED if start == 0.0 else min(1.0, start * MAX_RATIO)
-    done, ratio, steps = start, 4.0, []
+    ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
+    target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
+    done, steps = start, []
     while True:
         problem.set_speed(target)
         try:

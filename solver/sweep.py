@@ -38,7 +38,8 @@ INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre", "belt_wrap_pressure_Pa")
 COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, "newton_iterations",
-           "continuation_steps", "warm_start", "wall_time_s", "ranks", "run_id", "message")
+           "continuation_steps", "warm_start", "wall_time_s", "ranks", "sub_communicator", "run_id",
+           "message")
 
 
 @dataclass(frozen=True)
@@ -131,9 +132,10 @@ def schedule(groups: list[Group], costs: list[float], n_sub: int) -> list[list[G
     return rounds
 
 
-def solve_group(group: Group, sweep: Sweep, comm, run_id: str) -> list[dict]:
-    """Solve one group's speeds in increasing order on one mesh (collective on ``comm``); return
-    one row per case (identical on every rank of ``comm``)."""
+def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 0) -> list[dict]:
+    """Solve one group's speeds in increasing order on one mesh (collective on ``comm``, the
+    sub-communicator number ``sub_index``); return one row per case (the same on every rank of
+    ``comm``; wall_time_s [s] is the slowest rank's)."""
     rows, problem, domain, previous = [], None, None, 0.0
     for case in group.cases():
         start = time.perf_counter()
@@ -155,7 +157,7 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str) -> list[dict]:
         except SolverError as err:
             previous = 0.0  # the next speed starts from rest
             row = _row(case, None, warm, None, None, str(err))
-        row.update(scene_id=sweep.scene_id, run_id=run_id, ranks=comm.size,
+        row.update(scene_id=sweep.scene_id, run_id=run_id, ranks=comm.size, sub_communicator=sub_index,
                    wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
         rows.append(row)
     return rows

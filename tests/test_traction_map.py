@@ -1,0 +1,135 @@
+"""The traction-map sweep (runs/traction_map.py) run as a user would, under mpirun.
+
+A narrow tape (1.5 mm) on a coarse mesh keeps each case to seconds. These tests start their own
+MPI jobs, so they are skipped inside an MPI-launched pytest.
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "runs" / "traction_map.py"
+SMALL = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um",
+         "--set", "numerics.h_groove=200 um", "--set", "numerics.h_wrap_line=150 um",
+         "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm",
+         "--set", "tape.width=1.5 mm"]
+QUICK = ["--quick", *SMALL]  # (2LL, 2LG) in {(300, 600), (600, 600)} um, V in {1, 2} m/s, T 0.5 N
+FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
+           "air_overpressure_over_bwp_centre")
+
+pytestmark = [pytest.mark.serial_only,
+              pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI jobs")]
+
+
+def run(args, ranks):
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_btl_tcp_if_include="lo", OMPI_MCA_oob_tcp_if_include="lo",
+               OMPI_MCA_rmaps_base_oversubscribe="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe",
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, str(SCRIPT), *args]
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+
+
+def rows(out: Path) -> list[dict]:
+    return json.loads((out / "traction_map.json").read_text())["rows"]
+
+
+def by_case(table: list[dict]) -> dict:
+    return {(r["land_width_m"], r["groove_width_m"], r["tension_N"], r["tape_speed_m_s"]): r
+            for r in table}
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    proc = run([*QUICK, "--out", str(out)], ranks=1)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    return out, proc
+
+
+def test_quick_sweep_writes_the_table_and_the_map(serial):
+    out, proc = serial
+    table = rows(out)
+    assert len(table) == 4 and all(r["converged"] for r in table)
+    assert {(r["land_width_m"], r["groove_width_m"]) for r in table} == {(3e-4, 6e-4), (6e-4, 6e-4)}
+    for r in table:
+        assert 0 < r["traction_ratio"] < 1 and r["flying_height_m"] > 0
+        assert r["warm_start"] == (r["tape_speed_m_s"] == 2.0)  # 2 m/s starts from 1 m/s
+        assert r["newton_iterations"] > 0 and r["wall_time_s"] > 0 and r["message"] == ""
+    header = (out / "traction_map.csv").read_text().splitlines()[0].split(",")
+    assert {"tension_N", "tape_speed_m_s", "traction_ratio", "converged", "run_id"} <= set(header)
+    assert (out / "traction_map.png").stat().st_size > 0 and (out / "traction_map.pdf").exists()
+    assert "progress: 4/4 cases done" in proc.stdout and not list(out.glob("*.tmp*"))
+
+
+def test_two_sub_communicators_match_serial(serial, tmp_path):
+    """2 ranks in 2 sub-communicators of 1 rank: the same numbers as the serial sweep."""
+    proc = run([*QUICK, "--group-size", "1", "--out", str(tmp_path)], ranks=2)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    one, two = by_case(rows(serial[0])), by_case(rows(tmp_path))
+    assert one.keys() == two.keys()
+    assert {r["sub_communicator"] for r in two.values()} == {0, 1}  # both groups ran at once
+    for key, r in one.items():
+        for name in FIGURES:
+            assert two[key][name] == pytest.approx(r[name], rel=1e-6, abs=1e-12), (key, name)
+
+
+def test_resume_solves_only_the_missing_case_and_warm_equals_cold(serial, tmp_path):
+    """Delete the warm-started (300, 600) um, 2 m/s row; the rerun solves it alone (from rest)
+    and leaves the three others untouched. The cold result equals the warm one."""
+    out = tmp_path / "resume"
+    shutil.copytree(serial[0], out)
+    data = json.loads((out / "traction_map.json").read_text())
+    key = (3e-4, 6e-4, 0.5, 2.0)
+    warm = by_case(data["rows"])[key]
+    data["rows"] = [r for r in data["rows"] if r is not warm]
+    (out / "traction_map.json").write_text(json.dumps(data))
+    proc = run([*QUICK, "--out", str(out)], ranks=1)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "skipping 3 finished cases" in proc.stdout
+    after = by_case(rows(out))
+    assert len(after) == 4 and all(r["converged"] for r in after.values())
+    old_runs = {r["run_id"] for r in data["rows"]}
+    assert {k for k, r in after.items() if r["run_id"] not in old_runs} == {key}
+    cold = after[key]
+    assert warm["warm_start"] and not cold["warm_start"]
+    for name in FIGURES:
+        assert cold[name] == pytest.approx(warm[name], rel=1e-6, abs=1e-12), name
+    again = run([*QUICK, "--out", str(out)], ranks=1)  # nothing left to do
+    assert again.returncode == 0 and "skipping 4 finished cases" in again.stdout
+
+
+def test_failed_cases_are_recorded_and_the_sweep_goes_on(tmp_path):
+    """numerics.max_it = 6 lets the dry solve of (600, 100) um converge (4 Newton iterations on
+    this mesh) and stops that of (600, 600) um (11): its two speeds fail, the others complete.
+    One sub-communicator of 2 ranks (--group-size 2) solves both groups."""
+    args = ["--group-size", "2", "--land-widths", "600", "--groove-widths", "100,600", "--speeds", "1,2", "--tensions",
+            "0.5", *SMALL, "--set", "numerics.max_it=6", "--out", str(tmp_path)]
+    proc = run(args, ranks=2)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    table = by_case(rows(tmp_path))
+    assert len(table) == 4
+    for (land, groove, _, speed), r in table.items():
+        assert r["ranks"] == 2
+        if groove == 6e-4:
+            assert not r["converged"] and "did not converge" in r["message"]
+            assert r["traction_ratio"] is None and not r["warm_start"]  # 2 m/s restarted from rest
+        else:
+            assert r["converged"] and r["traction_ratio"] > 0
+    assert "2 failed" in proc.stdout
+    strict = run([*args, "--strict"], ranks=2)  # resumes (nothing to solve), then exits 3
+    assert strict.returncode == 3 and "skipping 4 finished cases (2 of them failed" in strict.stdout
+
+
+def test_bad_grid_is_refused(tmp_path):
+    proc = run([*QUICK, "--set", "roller.land_width=100 um", "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2 and "roller.land_width is swept" in proc.stderr
+    proc = run([*QUICK, "--group-size", "2", "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2 and "--group-size" in proc.stderr
