@@ -70,8 +70,8 @@ def grid_cases(args) -> list:
     from solver.sweep import Case
     base = QUICK if args.quick else FULL
     lists = {k: getattr(args, k) or v for k, v in base.items()}
-    return [Case(ll * 1e-6, lg * 1e-6, t, v) for ll, lg, t, v in itertools.product(
-        lists["land_widths"], lists["groove_widths"], lists["tensions"], lists["speeds"])]
+    return list(dict.fromkeys(Case(ll * 1e-6, lg * 1e-6, t, v) for ll, lg, t, v in itertools.product(
+        lists["land_widths"], lists["groove_widths"], lists["tensions"], lists["speeds"])))
 
 
 def load_sweep(args, cases, world):

@@ -133,3 +133,29 @@ def test_bad_grid_is_refused(tmp_path):
     assert proc.returncode == 2 and "roller.land_width is swept" in proc.stderr
     proc = run([*QUICK, "--group-size", "2", "--out", str(tmp_path)], ranks=1)
     assert proc.returncode == 2 and "--group-size" in proc.stderr
+
+
+def test_retarget_changes_operation_constants_only():
+    """TapeProblem.retarget: new speed and tension in the constants, anything else refused."""
+    import dataclasses
+
+    from solver.mesh import build_domain, geometry_params
+    from solver.problem import TapeProblem
+    from solver.scene import load_scene
+
+    overrides = [a for a in SMALL if a != "--set"]
+    scene = load_scene(ROOT / "runs" / "ch5_traction_map.toml", overrides)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_SELF), scene)
+    faster = load_scene(ROOT / "runs" / "ch5_traction_map.toml",
+                        overrides + ["operation.tape_speed=4", "operation.tension=0.7"])
+    problem.retarget(faster)
+    assert problem.scene is faster
+    assert problem.c["U"].value == pytest.approx(8.0)
+    assert problem.c["bwp"].value == pytest.approx(faster.belt_wrap_pressure)
+    assert problem.c["tension_eff"].value == pytest.approx(
+        faster.tension_per_width - faster.tape.mass_per_area * 16.0)
+    with pytest.raises(ValueError, match="tape"):
+        problem.retarget(dataclasses.replace(faster, tape=dataclasses.replace(faster.tape, thickness=7e-6)))
+    with pytest.raises(ValueError, match="air film"):
+        problem.retarget(load_scene(ROOT / "runs" / "ch5_traction_map.toml",
+                                    overrides + ["operation.tape_speed=0"]))
