@@ -11,10 +11,10 @@ from solver import compat
 from solver.contact import PENALTY_DEPTHS
 from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
 
-FIRST_SPEED = 1.0 / 64   # first continuation step, as a fraction of the scene's speeds
+FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
 STEP_MAX_IT = 15         # Newton iterations per continuation step before it is retried
-MAX_RATIO = 4.0          # largest speed ratio between continuation steps
+MAX_RATIO = 16.0         # largest speed ratio between continuation steps
 STEP_RTOL = 1e-5         # intermediate states are only starting points: solve them loosely
 
 
@@ -62,8 +62,9 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
 
 
 def _speed(problem, solver, scene, start: float = 0.0) -> list[SolveInfo]:
-    """Geometric ramp of the speed: fractions FIRST_SPEED, x4, x16 ... up to 1 (from ``start``
-    > 0, a converged state at that fraction: start x4 ... up to 1); a failed step is undone and
+    """Geometric ramp of the speed: fractions FIRST_SPEED, then up to MAX_RATIO times the last
+    converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
+    try goes straight to 1 when within MAX_RATIO); a failed step is undone and
     retried with the square root of the ratio (or, before the first success from rest, with a
     quarter of the fraction)."""
     speed = scene.operation.tape_speed + scene.roller_speed
