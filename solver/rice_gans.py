@@ -120,7 +120,7 @@ def _checked(name: str, value: ArrayLike) -> np.ndarray:
     ok = np.isfinite(arr) & ((arr >= lo) if lo_in else (arr > lo)) \
         & ((arr <= hi) if hi_in else (arr < hi))
     if not np.all(ok):
-        bad = arr[~ok].flat[0]
+        bad = float(arr[~ok].flat[0])  # a Python float: its repr is the same under NumPy 1 and 2
         where = "" if arr.ndim == 0 else f" (entry {np.argwhere(~ok)[0].tolist()})"
         raise ValueError(f"{name} = {bad!r}{where} is outside the {allowed}")
     return arr

@@ -208,7 +208,7 @@ def test_grid_evaluation_matches_scalar_calls():
 def test_out_of_range_input_is_refused_with_name_value_and_range(name, value, allowed):
     kw = dict(TAPE, land_width=300e-6, groove_width=300e-6, speed=2.0, tension=0.5)
     kw[name] = value
-    bad = value if np.ndim(value) == 0 else value[1]
+    bad = float(value if np.ndim(value) == 0 else value[1])
     with pytest.raises(ValueError, match=rf"^{name} = {bad!r}.*allowed range {allowed}"):
         rice_gans(**kw)
 
