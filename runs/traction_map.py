@@ -232,11 +232,5 @@ def plot_map(rows: list[dict], out_dir: Path) -> None:
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except Exception:  # an error on one rank must not leave the others waiting forever
-        import traceback
-
-        from mpi4py import MPI
-        traceback.print_exc()
-        MPI.COMM_WORLD.Abort(4)
+    from solver.mpi_main import run
+    run(main)
