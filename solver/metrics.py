@@ -73,7 +73,7 @@ def owned_data(problem) -> Owned:
         reaction = np.where((land < 0) | dirichlet, 0.0, residual)
     air = np.zeros(n)
     if problem.with_air:
-        air = _assemble_owned(problem.scene.belt_wrap_pressure * problem.p * v * dxq)
+        air = _assemble_owned(problem.c["bwp"] * problem.p * v * dxq)  # a Constant: one compiled form per sweep
     return Owned(coords[:, 0], coords[:, 1], w, h, land, contact + reaction, reaction, residual,
                  air, area, dirichlet)
 
