@@ -7,6 +7,8 @@ cannot go on raises SolverError saying where it stopped.
 """
 from __future__ import annotations
 
+import time
+
 from solver import compat
 from solver.contact import PENALTY_DEPTHS
 from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
@@ -32,16 +34,17 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
     if not 0.0 <= start_fraction <= 1.0 or (start_fraction > 0 and not problem.with_air):
         raise ValueError(f"start_fraction = {start_fraction:g}: must be in [0, 1], and 0 without air")
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
-    steps = []
+    steps, rejected = [], []
     if start_fraction == 0.0:
         problem.set_speed(0.0)
         steps = _dry(problem, solver, n, final=not problem.with_air)
     if problem.with_air:
-        steps += _speed(problem, solver, scene, start_fraction)
-    last = steps[-1]
+        steps += _speed(problem, solver, scene, start_fraction, rejected)
+    last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
-                     sum(s.newton_iterations for s in steps), sum(s.linear_iterations for s in steps),
-                     sum(s.wall_time_s for s in steps), continuation_steps=len(steps) - 1)
+                     sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
+                     sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
+                     rejected_steps=len(rejected))
 
 
 def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
@@ -61,12 +64,14 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
     return steps
 
 
-def _speed(problem, solver, scene, start: float = 0.0) -> list[SolveInfo]:
+def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = None) -> list[SolveInfo]:
     """Geometric ramp of the speed: fractions FIRST_SPEED, then up to MAX_RATIO times the last
     converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
     try goes straight to 1 when within MAX_RATIO); a failed step is undone and
     retried with the square root of the ratio (or, before the first success from rest, with a
-    quarter of the fraction)."""
+    quarter of the fraction). The failed tries are appended to ``rejected`` (their Newton and
+    linear iterations and wall time: work done, though undone)."""
+    rejected = [] if rejected is None else rejected
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
@@ -74,10 +79,15 @@ def _speed(problem, solver, scene, start: float = 0.0) -> list[SolveInfo]:
     done, steps = start, []
     while True:
         problem.set_speed(target)
+        start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
                                       max_it=STEP_MAX_IT, rtol=None if target >= 1.0 else STEP_RTOL))
         except SolverError as err:
+            snes = solver.snes
+            rejected.append(SolveInfo(False, snes.getConvergedReason(), "rejected continuation step",
+                                      snes.getIterationNumber(), snes.getLinearSolveIterations(),
+                                      time.perf_counter() - start_try))
             state.copy(compat.petsc_vec(problem.u))
             problem.u.x.scatter_forward()
             if done == 0.0:

@@ -51,6 +51,7 @@ class SolveInfo:
     linear_iterations: int
     wall_time_s: float
     continuation_steps: int = 0
+    rejected_steps: int = 0  # continuation tries undone; their iterations and time are counted
 
 
 def reason_name(reason: int) -> str:

@@ -130,6 +130,7 @@ def summary(result: SteadyResult) -> dict:
         "solver": {"kind": result.scene.analysis.kind, "contact_model": result.scene.contact.model,
                    "newton_iterations": info.newton_iterations,
                    "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
+                   "rejected_continuation_steps": info.rejected_steps,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
                    "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),
