@@ -38,6 +38,17 @@ def split_petsc(argv: list[str]) -> tuple[list[str], list[str]]:
     return own, petsc
 
 
+def comma_numbers(text: str) -> list[float]:
+    """argparse type of the sweep scripts' grid lists: comma-separated positive numbers."""
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
+    if not values or min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected positive numbers")
+    return values
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

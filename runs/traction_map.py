@@ -20,29 +20,17 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 
-from run_full_width import split_petsc
+from run_full_width import comma_numbers, split_petsc
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
 FULL = dict(land_widths=[50.0, 300.0, 600.0], groove_widths=[50.0, 300.0, 600.0],
             speeds=[0.5, 1.0, 2.0, 4.0, 6.0], tensions=[0.3, 0.5, 0.7])
 QUICK = dict(land_widths=[300.0, 600.0], groove_widths=[600.0], speeds=[1.0, 2.0], tensions=[0.5])
-
-
-def _numbers(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
-    if not values or min(values) <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected positive numbers")
-    return values
 
 
 def parse_args(argv: list[str]):
@@ -57,7 +45,7 @@ def parse_args(argv: list[str]):
                         "{300, 600} x {600} um, V in {1, 2} m/s, T = 0.5 N")
     for name, unit in (("land-widths", "um"), ("groove-widths", "um"), ("speeds", "m/s"),
                        ("tensions", "N")):
-        parser.add_argument(f"--{name}", type=_numbers, default=None, help=f"comma list [{unit}]")
+        parser.add_argument(f"--{name}", type=comma_numbers, default=None, help=f"comma list [{unit}]")
     parser.add_argument("--retry-failed", action="store_true",
                         help="solve again the cases the table records as failed")
     parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
@@ -74,23 +62,6 @@ def grid_cases(args) -> list:
         lists["land_widths"], lists["groove_widths"], lists["tensions"], lists["speeds"])))
 
 
-def load_sweep(args, cases, world):
-    """The Sweep (base scene) with every case's scene checked; raises SceneError/ValueError."""
-    from solver.sweep import Sweep
-    try:
-        data = tomllib.loads(Path(args.scene).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"scene file {args.scene!r} does not exist") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"scene file {args.scene!r} is not valid TOML: {err}") from None
-    sweep = Sweep(data, args.overrides)
-    for case in cases:
-        sweep.scene(case)
-    if args.group_size < 1 or world.size % args.group_size:
-        raise ValueError(f"--group-size {args.group_size} must divide the {world.size} MPI ranks")
-    return sweep
-
-
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     from mpi4py import MPI
@@ -103,95 +74,18 @@ def main(argv=None) -> int:
     say = print if world.rank == 0 else (lambda *a, **k: None)
     cases = grid_cases(args)
     try:
-        sweep = load_sweep(args, cases, world)
+        sweep = sw.load_sweep(args.scene, args.overrides, cases, world.size, args.group_size)
+        out_dir = Path(args.out or sweep.base.output.directory)
+        result = sw.drive(sweep, cases, out_dir, group_size=args.group_size,
+                          retry_failed=args.retry_failed, title="traction map", say=say)
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
-    out_dir = Path(args.out or sweep.base.output.directory)
-    table = world.bcast(sw.read_table(out_dir) if world.rank == 0 else None, root=0)
-    if table is not None and table.get("scene_id") != sweep.scene_id:
-        say(f"error: {out_dir / sw.TABLE_JSON} holds a sweep of another scene (scene_id "
-            f"{table.get('scene_id')}, this one {sweep.scene_id}): use another --out", file=sys.stderr)
-        return 2
-    rows, done, keys = _resume(table, cases, sweep.scene_id, args.retry_failed)
-    skipped = sum(case.key(sweep.scene_id) in done for case in cases)
-    failed_kept = sum(1 for r in rows if _row_key(r) in keys and not r["converged"])
-    say(f"traction map: {len(cases)} cases, scene {sweep.scene_id}, {world.size} rank(s) in "
-        f"sub-communicators of {args.group_size}; skipping {skipped} finished cases"
-        + (f" ({failed_kept} of them failed; --retry-failed solves them again)" if failed_kept else ""))
-    run_id = world.bcast(f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}" if world.rank == 0
-                         else None, root=0)
-    rows = _run_rounds(sweep, cases, done, rows, out_dir, args.group_size, run_id, start, say)
-    failed = world.bcast(sum(1 for r in rows if _row_key(r) in keys and not r["converged"])
-                         if world.rank == 0 else None, root=0)
     if world.rank == 0:
-        sw.write_table(rows, out_dir, _meta(sweep))
-        plot_map([r for r in rows if _row_key(r) in keys], out_dir)
-    say(f"done: {len(cases)} cases, {failed} failed, {time.perf_counter() - start:.1f} s; wrote "
-        f"{out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
-    return 3 if (args.strict and failed) else 0
-
-
-def _row_key(row: dict) -> tuple:
-    from solver.sweep import Case
-    return Case(row["land_width_m"], row["groove_width_m"], row["tension_N"],
-                row["tape_speed_m_s"]).key(row["scene_id"])
-
-
-def _resume(table, cases, scene_id: str, retry_failed: bool) -> tuple[list[dict], set, set]:
-    """Rows to keep, keys of the finished cases of the grid, keys of the whole grid."""
-    keys = {case.key(scene_id) for case in cases}
-    rows = table["rows"] if table else []
-    keep = [r for r in rows if _row_key(r) not in keys or r["converged"] or not retry_failed]
-    done = {_row_key(r) for r in keep} & keys
-    return keep, done, keys
-
-
-def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say) -> list[dict]:
-    """Split COMM_WORLD, solve the missing groups round by round, gather and write the table
-    on rank 0 after each round; return the rows (complete on rank 0)."""
-    from mpi4py import MPI
-    from solver import sweep as sw
-    world = MPI.COMM_WORLD
-    n_sub, color = world.size // group_size, world.rank // group_size
-    sub = world.Split(color, world.rank)
-    groups = sw.groups_to_solve(cases, done, sweep.scene_id)
-    rounds = sw.schedule(groups, [sw.estimated_cost(g, sweep.base) for g in groups], n_sub)
-    n_done = len(done)
-    for k, work in enumerate(rounds):
-        mine = sw.solve_group(work[color], sweep, sub, run_id, color) if work[color] else []
-        gathered = world.gather(mine if sub.rank == 0 else [], root=0)
-        if world.rank == 0:
-            new = [row for part in gathered for row in part]
-            rows = rows + new
-            sw.write_table(rows, out_dir, _meta(sweep))
-            n_done += len(new)
-            for r in new:
-                say(_row_line(r))
-            say(f"progress: {n_done}/{len(cases)} cases done, round {k + 1}/{len(rounds)}, "
-                f"{sum(not r['converged'] for r in new)} failed this round, elapsed "
-                f"{time.perf_counter() - start:.1f} s", flush=True)
-    sub.Free()
-    return rows
-
-
-def _row_line(r: dict) -> str:
-    head = (f"  (2LL, 2LG) = ({r['land_width_m'] * 1e6:g}, {r['groove_width_m'] * 1e6:g}) um, "
-            f"T = {r['tension_N']:g} N, V = {r['tape_speed_m_s']:g} m/s: ")
-    if not r["converged"]:
-        return head + f"FAILED ({r['message'][:160]})"
-    return head + (f"traction ratio {r['traction_ratio']:.4f}, flying height "
-                   f"{r['flying_height_m'] * 1e9:.1f} nm, {r['newton_iterations']} Newton its"
-                   f"{' (warm)' if r['warm_start'] else ''}, {r['wall_time_s']:.1f} s")
-
-
-def _meta(sweep) -> dict:
-    from solver.sweep import SWEPT
-    base = sweep.base.to_dict()
-    for table, key in SWEPT:
-        base[table].pop(key)
-    return {"scene_id": sweep.scene_id, "base_scene": base, "overrides": sweep.overrides,
-            "swept": [f"{t}.{k}" for t, k in SWEPT]}
+        plot_map(result.rows, out_dir)
+    say(f"done: {len(cases)} cases, {result.failed} failed, {time.perf_counter() - start:.1f} s; "
+        f"wrote {out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
+    return 3 if (args.strict and result.failed) else 0
 
 
 def plot_map(rows: list[dict], out_dir: Path) -> None:

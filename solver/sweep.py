@@ -6,8 +6,11 @@ previous converged speed (``TapeProblem.retarget`` + ``continuation.solve(start_
 constants only, no form is recompiled). A case that does not converge is recorded with
 ``converged = False`` and its message; the next speed of its group restarts from rest.
 
-The table (one row per case, SI units in the column names) lives in ``traction_map.json``
-(authoritative, read on resume) and ``traction_map.csv``; both are written atomically.
+The table (one row per case, SI units in the column names) lives in ``NAME.json``
+(authoritative, read on resume) and ``NAME.csv`` (NAME: ``traction_map`` for runs/traction_map.py,
+``flying_height`` for runs/flying_height.py); both are written atomically. :func:`drive` is the
+whole sweep of a script (resume, sub-communicators, rounds, table writes); :func:`load_sweep` is
+the scripts' shared input check.
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import json
 import math
 import os
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -31,7 +35,8 @@ from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene
 from solver import metrics
 
-TABLE_JSON, TABLE_CSV = "traction_map.json", "traction_map.csv"
+TABLE_NAME = "traction_map"
+TABLE_JSON, TABLE_CSV = f"{TABLE_NAME}.json", f"{TABLE_NAME}.csv"
 SWEPT = (("roller", "land_width"), ("roller", "groove_width"), ("operation", "tension"),
          ("operation", "tape_speed"), ("operation", "roller_speed"))
 INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
@@ -184,9 +189,9 @@ def _row(case: Case, figures: dict | None, warm: bool, newton: int | None, steps
 
 
 # -- the table ----------------------------------------------------------------------------
-def read_table(out_dir: Path) -> dict | None:
-    """The JSON table of an earlier run in ``out_dir`` (None if there is none)."""
-    path = out_dir / TABLE_JSON
+def read_table(out_dir: Path, name: str = TABLE_NAME) -> dict | None:
+    """The JSON table ``name``.json of an earlier run in ``out_dir`` (None if there is none)."""
+    path = out_dir / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
 
 
@@ -195,18 +200,18 @@ def sort_rows(rows: list[dict]) -> list[dict]:
                                        r["tape_speed_m_s"]))
 
 
-def write_table(rows: list[dict], out_dir: Path, meta: dict) -> None:
-    """Write ``traction_map.json`` (meta + rows) and ``traction_map.csv`` atomically (one rank)."""
+def write_table(rows: list[dict], out_dir: Path, meta: dict, name: str = TABLE_NAME) -> None:
+    """Write ``name``.json (meta + rows) and ``name``.csv atomically (one rank)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = sort_rows(rows)
-    _atomic(out_dir / TABLE_JSON, lambda f: json.dump({**meta, "rows": rows}, f, indent=1))
+    _atomic(out_dir / f"{name}.json", lambda f: json.dump({**meta, "rows": rows}, f, indent=1))
 
     def csv_rows(f):
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         for row in rows:
             writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in COLUMNS})
-    _atomic(out_dir / TABLE_CSV, csv_rows)
+    _atomic(out_dir / f"{name}.csv", csv_rows)
 
 
 def _atomic(path: Path, write: Callable) -> None:
@@ -216,3 +221,115 @@ def _atomic(path: Path, write: Callable) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def row_key(row: dict) -> tuple:
+    """The resume key of a table row (see :meth:`Case.key`)."""
+    return Case(row["land_width_m"], row["groove_width_m"], row["tension_N"],
+                row["tape_speed_m_s"]).key(row["scene_id"])
+
+
+def sweep_meta(sweep: Sweep) -> dict:
+    """The table's head: the scene without the swept keys, its id, the overrides."""
+    base = sweep.base.to_dict()
+    for table, key in SWEPT:
+        base[table].pop(key)
+    return {"scene_id": sweep.scene_id, "base_scene": base, "overrides": sweep.overrides,
+            "swept": [f"{t}.{k}" for t, k in SWEPT]}
+
+
+def row_line(r: dict) -> str:
+    """One progress line for a row."""
+    head = (f"  (2LL, 2LG) = ({r['land_width_m'] * 1e6:g}, {r['groove_width_m'] * 1e6:g}) um, "
+            f"T = {r['tension_N']:g} N, V = {r['tape_speed_m_s']:g} m/s: ")
+    if not r["converged"]:
+        return head + f"FAILED ({r['message'][:160]})"
+    return head + (f"traction ratio {r['traction_ratio']:.4f}, flying height "
+                   f"{r['flying_height_m'] * 1e9:.1f} nm, {r['newton_iterations']} Newton its"
+                   f"{' (warm)' if r['warm_start'] else ''}, {r['wall_time_s']:.1f} s")
+
+
+# -- the scripts' shared input check and driver ------------------------------------------
+def load_sweep(scene_path: str, overrides: list[str], cases: list[Case], world_size: int,
+               group_size: int) -> Sweep:
+    """The Sweep of a base scene file with every case's scene checked and the group size checked
+    against the rank count; raises SceneError/ValueError naming the bad input."""
+    try:
+        data = tomllib.loads(Path(scene_path).read_text())
+    except FileNotFoundError:
+        raise ValueError(f"scene file {scene_path!r} does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"scene file {scene_path!r} is not valid TOML: {err}") from None
+    sweep = Sweep(data, overrides)
+    for case in cases:
+        sweep.scene(case)
+    if group_size < 1 or world_size % group_size:
+        raise ValueError(f"--group-size {group_size} must divide the {world_size} MPI ranks")
+    return sweep
+
+
+@dataclass
+class SweepRun:
+    """What :func:`drive` leaves: the rows of the grid (rank 0; empty elsewhere), the number of
+    failed cases of the grid and the number skipped as finished (every rank)."""
+    rows: list[dict]
+    failed: int
+    skipped: int
+
+
+def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1,
+          retry_failed: bool = False, name: str = TABLE_NAME, title: str = "sweep",
+          say: Callable = print) -> SweepRun:
+    """Solve the cases of ``cases`` missing from ``out_dir``/``name``.json (collective on
+    COMM_WORLD): split it into sub-communicators of ``group_size`` ranks, deal the case groups in
+    rounds, write the table on rank 0 after each round and at the end. ``say`` prints (rank 0).
+    Raises ValueError when the table there belongs to another scene."""
+    from mpi4py import MPI
+    world, start = MPI.COMM_WORLD, time.perf_counter()
+    table = world.bcast(read_table(out_dir, name) if world.rank == 0 else None, root=0)
+    if table is not None and table.get("scene_id") != sweep.scene_id:
+        raise ValueError(f"{out_dir / (name + '.json')} holds a sweep of another scene (scene_id "
+                         f"{table.get('scene_id')}, this one {sweep.scene_id}): use another --out")
+    keys = {case.key(sweep.scene_id) for case in cases}
+    rows = table["rows"] if table else []
+    rows = [r for r in rows if row_key(r) not in keys or r["converged"] or not retry_failed]
+    done = {row_key(r) for r in rows} & keys
+    failed_kept = sum(1 for r in rows if row_key(r) in keys and not r["converged"])
+    say(f"{title}: {len(cases)} cases, scene {sweep.scene_id}, {world.size} rank(s) in "
+        f"sub-communicators of {group_size}; skipping {len(done)} finished cases"
+        + (f" ({failed_kept} of them failed; --retry-failed solves them again)" if failed_kept else ""))
+    run_id = world.bcast(f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}" if world.rank == 0
+                         else None, root=0)
+    rows = _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say, name)
+    mine = [r for r in rows if row_key(r) in keys]
+    failed = world.bcast(sum(not r["converged"] for r in mine) if world.rank == 0 else None, root=0)
+    if world.rank == 0:
+        write_table(rows, out_dir, sweep_meta(sweep), name)
+    return SweepRun(sort_rows(mine) if world.rank == 0 else [], failed, len(done))
+
+
+def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say, name) -> list[dict]:
+    """Split COMM_WORLD, solve the missing groups round by round, gather and write the table
+    on rank 0 after each round; return the rows (complete on rank 0)."""
+    from mpi4py import MPI
+    world = MPI.COMM_WORLD
+    n_sub, color = world.size // group_size, world.rank // group_size
+    sub = world.Split(color, world.rank)
+    groups = groups_to_solve(cases, done, sweep.scene_id)
+    rounds = schedule(groups, [estimated_cost(g, sweep.base) for g in groups], n_sub)
+    n_done = len(done)
+    for k, work in enumerate(rounds):
+        mine = solve_group(work[color], sweep, sub, run_id, color) if work[color] else []
+        gathered = world.gather(mine if sub.rank == 0 else [], root=0)
+        if world.rank == 0:
+            new = [row for part in gathered for row in part]
+            rows = rows + new
+            write_table(rows, out_dir, sweep_meta(sweep), name)
+            n_done += len(new)
+            for r in new:
+                say(row_line(r))
+            say(f"progress: {n_done}/{len(cases)} cases done, round {k + 1}/{len(rounds)}, "
+                f"{sum(not r['converged'] for r in new)} failed this round, elapsed "
+                f"{time.perf_counter() - start:.1f} s", flush=True)
+    sub.Free()
+    return rows
