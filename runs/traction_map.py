@@ -13,12 +13,17 @@ ranks; each solves whole case groups (one (2LL, 2LG, T), its speeds increasing, 
 warm-started from the previous one). After each round of groups rank 0 writes
 DIR/traction_map.json and .csv atomically; at the end DIR/traction_map.png and .pdf.
 Rerunning into the same DIR skips the cases already there (same scene and inputs).
+Every row also gets the Rice & Gans closed-form traction of its case and whether the case is
+inside that model's range (B < 38.4), from the scene, the case and the --rg-* inputs (groove
+depth [um], friction coefficient, asperity height [um]; not in the scene), recomputed whenever
+the table is written; the map draws it beside the FE value.
 Exit status: 0 the table is complete (failed cases included, counted), 2 bad input,
 3 with --strict when a case of the grid failed.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import os
 import sys
@@ -61,6 +66,12 @@ def parse_args(argv: list[str]):
     parser.add_argument("--retry-failed", action="store_true",
                         help="solve again the cases the table records as failed")
     parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    parser.add_argument("--rg-groove-depth", type=float, default=50.0,
+                        help="Rice & Gans groove depth G_D [um] (default 50)")
+    parser.add_argument("--rg-friction", type=float, default=0.3,
+                        help="Rice & Gans static friction coefficient f (default 0.3)")
+    parser.add_argument("--rg-asperity-height", type=float, default=0.5,
+                        help="Rice & Gans asperity height a [um] (default 0.5)")
     own, petsc_args = split_petsc(argv)
     return parser.parse_args(own), petsc_args
 
@@ -75,7 +86,9 @@ def grid_cases(args) -> list:
 
 
 def load_sweep(args, cases, world):
-    """The Sweep (base scene) with every case's scene checked; raises SceneError/ValueError."""
+    """The Sweep (base scene) with every case's scene and Rice & Gans inputs checked; raises
+    SceneError/ValueError."""
+    from solver import sweep as sw
     from solver.sweep import Sweep
     try:
         data = tomllib.loads(Path(args.scene).read_text())
@@ -86,9 +99,31 @@ def load_sweep(args, cases, world):
     sweep = Sweep(data, args.overrides)
     for case in cases:
         sweep.scene(case)
+        sw.rice_gans_case(case, sweep.base, rice_gans_inputs(args))
     if args.group_size < 1 or world.size % args.group_size:
         raise ValueError(f"--group-size {args.group_size} must divide the {world.size} MPI ranks")
     return sweep
+
+
+def rice_gans_inputs(args):
+    """The --rg-* options in SI."""
+    from solver.sweep import RiceGansInputs
+    return RiceGansInputs(groove_depth=args.rg_groove_depth * 1e-6, friction=args.rg_friction,
+                          asperity_height=args.rg_asperity_height * 1e-6)
+
+
+class Writer:
+    """Writes the table (rows with their Rice & Gans columns) and the map on rank 0."""
+
+    def __init__(self, sweep, inputs, out_dir: Path):
+        self.sweep, self.inputs, self.out_dir = sweep, inputs, out_dir
+
+    def table(self, rows: list[dict]) -> list[dict]:
+        from solver import sweep as sw
+        rows = sw.with_rice_gans(rows, self.sweep.base, self.inputs)
+        sw.write_table(rows, self.out_dir, {**_meta(self.sweep), "rice_gans_inputs":
+                                            dataclasses.asdict(self.inputs)})
+        return rows
 
 
 def main(argv=None) -> int:
@@ -121,11 +156,12 @@ def main(argv=None) -> int:
         + (f" ({failed_kept} of them failed; --retry-failed solves them again)" if failed_kept else ""))
     run_id = world.bcast(f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}" if world.rank == 0
                          else None, root=0)
-    rows = _run_rounds(sweep, cases, done, rows, out_dir, args.group_size, run_id, start, say)
+    writer = Writer(sweep, rice_gans_inputs(args), out_dir)
+    rows = _run_rounds(sweep, cases, done, rows, writer, args.group_size, run_id, start, say)
     failed = world.bcast(sum(1 for r in rows if _row_key(r) in keys and not r["converged"])
                          if world.rank == 0 else None, root=0)
     if world.rank == 0:
-        sw.write_table(rows, out_dir, _meta(sweep))
+        rows = writer.table(rows)
         plot_map([r for r in rows if _row_key(r) in keys], out_dir)
     say(f"done: {len(cases)} cases, {failed} failed, {time.perf_counter() - start:.1f} s; wrote "
         f"{out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
@@ -147,7 +183,7 @@ def _resume(table, cases, scene_id: str, retry_failed: bool) -> tuple[list[dict]
     return keep, done, keys
 
 
-def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say) -> list[dict]:
+def _run_rounds(sweep, cases, done, rows, writer, group_size, run_id, start, say) -> list[dict]:
     """Split COMM_WORLD, solve the missing groups round by round, gather and write the table
     on rank 0 after each round; return the rows (complete on rank 0)."""
     from mpi4py import MPI
@@ -163,8 +199,7 @@ def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, sa
         gathered = world.gather(mine if sub.rank == 0 else [], root=0)
         if world.rank == 0:
             new = [row for part in gathered for row in part]
-            rows = rows + new
-            sw.write_table(rows, out_dir, _meta(sweep))
+            rows = writer.table(rows + new)
             n_done += len(new)
             for r in new:
                 say(_row_line(r))
@@ -196,39 +231,65 @@ def _meta(sweep) -> dict:
 
 def plot_map(rows: list[dict], out_dir: Path) -> None:
     """Fig. 5.15: per tension, the traction ratio over (2LL, 2LG) (rows) against speed
-    (columns); failed cases are marked. Writes traction_map.png and .pdf (rank 0 only)."""
+    (columns); failed cases are marked. Beside each FE value, the Rice & Gans traction fe/f of
+    the same case (second line of text and a marker in the cell's upper right corner on the same
+    colour scale: a circle inside the model's range B < 38.4, a square outside it). Writes
+    traction_map.png and .pdf (rank 0 only)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
+    from matplotlib.lines import Line2D
     tensions = sorted({r["tension_N"] for r in rows})
     geoms = sorted({(r["land_width_m"], r["groove_width_m"]) for r in rows})
     speeds = sorted({r["tape_speed_m_s"] for r in rows})
     if not rows:
         return
     fig, axes = plt.subplots(1, len(tensions), figsize=(2.6 + 1.1 * len(speeds) * len(tensions),
-                             1.2 + 0.45 * len(geoms)), squeeze=False, constrained_layout=True)
+                             1.9 + 0.5 * len(geoms)), squeeze=False, constrained_layout=True)
     for ax, tension in zip(axes[0], tensions):
-        grid = np.full((len(geoms), len(speeds)), np.nan)
-        for r in rows:
-            if r["tension_N"] == tension and r["converged"]:
-                grid[geoms.index((r["land_width_m"], r["groove_width_m"])),
-                     speeds.index(r["tape_speed_m_s"])] = r["traction_ratio"]
-        image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
-        for (i, j), value in np.ndenumerate(grid):
-            ax.text(j, i, "failed" if np.isnan(value) else f"{value:.2f}", ha="center", va="center",
-                    fontsize=7)
-        ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
-        ax.set_yticks(range(len(geoms)), [f"({a * 1e6:g}, {b * 1e6:g})" for a, b in geoms])
-        ax.set_xlabel("tape speed V [m/s]")
+        image = _map_panel(ax, [r for r in rows if r["tension_N"] == tension], geoms, speeds)
         ax.set_title(f"T = {tension:g} N")
     axes[0][0].set_ylabel("(2LL, 2LG) [um]")
     fig.colorbar(image, ax=axes[0].tolist(), label="traction ratio mu_e / mu_s\n(1 kept, 0 lost)")
+    marker = dict(color="none", markeredgecolor="k", markerfacecolor="0.8", markersize=7)
+    axes[0][0].legend(handles=[Line2D([], [], marker="o", label="Rice & Gans fe/f, B < 38.4 (in range)", **marker),
+                        Line2D([], [], marker="s", label="Rice & Gans fe/f, B >= 38.4 (out of range)",
+                               **marker)],
+               loc="upper left", bbox_to_anchor=(0.0, -0.22), ncol=2, fontsize=7,
+               title="cell text: FE traction ratio / RG value; colour of a marker: RG value",
+               title_fontsize=7)
     for ext in ("png", "pdf"):
         tmp = out_dir / f"traction_map.tmp.{ext}"
         fig.savefig(tmp, dpi=150)
         tmp.replace(out_dir / f"traction_map.{ext}")
     plt.close(fig)
+
+
+def _map_panel(ax, rows: list[dict], geoms: list, speeds: list):
+    """One tension's panel: the FE traction ratio as an image, the Rice & Gans value as text and
+    a marker per case; returns the image (for the colour bar)."""
+    import numpy as np
+    grid = np.full((len(geoms), len(speeds)), np.nan)
+    rg = {}
+    for r in rows:
+        ij = geoms.index((r["land_width_m"], r["groove_width_m"])), speeds.index(r["tape_speed_m_s"])
+        if r["converged"]:
+            grid[ij] = r["traction_ratio"]
+        if r.get("rice_gans_traction") is not None:
+            rg[ij] = (r["rice_gans_traction"], r["rice_gans_valid"])
+    image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+    for (i, j), value in np.ndenumerate(grid):
+        text = "failed" if np.isnan(value) else f"{value:.2f}"
+        if (i, j) in rg:
+            text += f"\nRG {rg[i, j][0]:.2f}"
+        ax.text(j - 0.05, i, text, ha="center", va="center", fontsize=6.5)
+    for (i, j), (value, valid) in rg.items():
+        ax.scatter([j + 0.36], [i - 0.3], c=[value], vmin=0.0, vmax=1.0, cmap="RdYlGn",
+                   marker="o" if valid else "s", s=28, edgecolors="k", linewidths=0.6)
+    ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
+    ax.set_yticks(range(len(geoms)), [f"({a * 1e6:g}, {b * 1e6:g})" for a, b in geoms])
+    ax.set_xlabel("tape speed V [m/s]")
+    return image
 
 
 if __name__ == "__main__":

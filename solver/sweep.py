@@ -7,7 +7,11 @@ constants only, no form is recompiled). A case that does not converge is recorde
 ``converged = False`` and its message; the next speed of its group restarts from rest.
 
 The table (one row per case, SI units in the column names) lives in ``traction_map.json``
-(authoritative, read on resume) and ``traction_map.csv``; both are written atomically.
+(authoritative, read on resume) and ``traction_map.csv``; both are written atomically. Each row
+also carries the Rice & Gans closed-form prediction of its case (``rice_gans_*`` columns,
+:func:`with_rice_gans`): computed from the row's inputs, the scene and :class:`RiceGansInputs`
+whenever the table is written, so a table of an older version without those columns gains them
+on resume.
 """
 from __future__ import annotations
 
@@ -30,6 +34,7 @@ from solver.pipeline import SteadyResult, summary
 from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene
 from solver import metrics
+from solver.rice_gans import RiceGans, rice_gans
 
 TABLE_JSON, TABLE_CSV = "traction_map.json", "traction_map.csv"
 SWEPT = (("roller", "land_width"), ("roller", "groove_width"), ("operation", "tension"),
@@ -37,7 +42,9 @@ SWEPT = (("roller", "land_width"), ("roller", "groove_width"), ("operation", "te
 INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre", "belt_wrap_pressure_Pa")
-COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, "newton_iterations",
+RG_COLUMNS = ("rice_gans_traction", "rice_gans_B", "rice_gans_valid")
+COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, *RG_COLUMNS,
+           "newton_iterations",
            "continuation_steps", "warm_start", "wall_time_s", "ranks", "sub_communicator", "run_id",
            "message")
 
@@ -66,6 +73,41 @@ class Group:
 
     def cases(self) -> list[Case]:
         return [Case(self.land_width, self.groove_width, self.tension, v) for v in self.speeds]
+
+
+@dataclass(frozen=True)
+class RiceGansInputs:
+    """What the Rice & Gans model needs beyond the scene (SI): groove depth G_D [m], static
+    friction coefficient f [-] and asperity height a [m]. Table 5.1 gives none of them; the
+    defaults are the plausible values of tests/test_rice_gans.py. The wrap angle is the scene's,
+    (wrap_end - wrap_start) / R; a is not the FE model's engagement height sigma."""
+    groove_depth: float = 50e-6
+    friction: float = 0.3
+    asperity_height: float = 0.5e-6
+
+
+def rice_gans_case(case: Case, scene: Scene, inputs: RiceGansInputs) -> RiceGans:
+    """The Rice & Gans prediction of one case on ``scene``'s tape, roller radius, wrap and air
+    viscosity; raises ValueError naming an input out of its range."""
+    t, r = scene.tape, scene.roller
+    return rice_gans(land_width=case.land_width, groove_width=case.groove_width,
+                     groove_depth=inputs.groove_depth, speed=case.tape_speed, tension=case.tension,
+                     width=t.width, radius=r.radius, wrap_angle=(r.wrap_end - r.wrap_start) / r.radius,
+                     friction=inputs.friction, asperity_height=inputs.asperity_height,
+                     thickness=t.thickness, density=t.density, E=t.youngs_modulus,
+                     nu=t.poisson_ratio, viscosity=scene.air.viscosity)
+
+
+def with_rice_gans(rows: list[dict], scene: Scene, inputs: RiceGansInputs) -> list[dict]:
+    """Copies of ``rows`` with the columns RG_COLUMNS (re)computed from each row's inputs:
+    ``rice_gans_traction`` fe/f [-], ``rice_gans_B`` [-] (Eq. 1.5.10), ``rice_gans_valid``
+    (B < 38.4, the model's stated range). Failed cases get them too (they need no solve)."""
+    out = []
+    for row in rows:
+        rg = rice_gans_case(Case(*(row[k] for k in INPUTS)), scene, inputs)
+        out.append({**row, "rice_gans_traction": float(rg.traction), "rice_gans_B": float(rg.B),
+                    "rice_gans_valid": bool(rg.valid)})
+    return out
 
 
 class Sweep:

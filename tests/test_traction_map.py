@@ -22,6 +22,13 @@ SMALL = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um"
 QUICK = ["--quick", *SMALL]  # (2LL, 2LG) in {(300, 600), (600, 600)} um, V in {1, 2} m/s, T 0.5 N
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre")
+RG_COLUMNS = ("rice_gans_traction", "rice_gans_B", "rice_gans_valid")
+# The Rice & Gans inputs of a case of this tape, written out: runs/ch5_traction_map.toml with
+# SMALL (width 1.5 mm), wrap Lx/4..3Lx/4 over R, and the sweep's default --rg-* values.
+RG_TAPE = dict(groove_depth=50e-6, tension=0.5, width=1.5e-3, radius=7.615e-3,
+               wrap_angle=(5.4225e-3 - 1.8075e-3) / 7.615e-3, friction=0.3,
+               asperity_height=0.5e-6, thickness=6.4e-6, density=3000.0, E=9e9, nu=0.3,
+               viscosity=1.81e-5)
 
 pytestmark = [pytest.mark.serial_only,
               pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI jobs")]
@@ -64,9 +71,42 @@ def test_quick_sweep_writes_the_table_and_the_map(serial):
         assert r["warm_start"] == (r["tape_speed_m_s"] == 2.0)  # 2 m/s starts from 1 m/s
         assert r["newton_iterations"] > 0 and r["wall_time_s"] > 0 and r["message"] == ""
     header = (out / "traction_map.csv").read_text().splitlines()[0].split(",")
-    assert {"tension_N", "tape_speed_m_s", "traction_ratio", "converged", "run_id"} <= set(header)
+    assert {"tension_N", "tape_speed_m_s", "traction_ratio", "converged", "run_id",
+            *RG_COLUMNS} <= set(header)
     assert (out / "traction_map.png").stat().st_size > 0 and (out / "traction_map.pdf").exists()
     assert "progress: 4/4 cases done" in proc.stdout and not list(out.glob("*.tmp*"))
+
+
+def test_rice_gans_column_equals_the_closed_form(serial):
+    """Each row's Rice & Gans traction and B are rice_gans(...) of its case called directly;
+    these pitches (900, 1200 um) are far outside the model's range (B >= 38.4)."""
+    from solver.analytic import rice_gans
+    table = by_case(rows(serial[0]))
+    for (land, groove, tension, speed), r in table.items():
+        direct = rice_gans(land_width=land, groove_width=groove, speed=speed, **RG_TAPE)
+        assert r["rice_gans_traction"] == pytest.approx(direct.traction, rel=1e-12)
+        assert r["rice_gans_B"] == pytest.approx(direct.B, rel=1e-12)
+        assert r["rice_gans_valid"] is False and r["rice_gans_B"] >= 38.4
+    data = json.loads((serial[0] / "traction_map.json").read_text())
+    assert data["rice_gans_inputs"] == {"groove_depth": 50e-6, "friction": 0.3,
+                                        "asperity_height": 0.5e-6}
+
+
+@pytest.mark.parametrize("land, groove, valid", [(50e-6, 50e-6, True), (50e-6, 300e-6, False),
+                                                 (600e-6, 600e-6, False)])
+def test_rice_gans_validity_flag(land, groove, valid):
+    """with_rice_gans on a bare row (no solve): B = (T/R) p^4 / (c D) against 38.4 (Eq. 1.5.10),
+    by hand for the Table 5.1 tape: (50, 50) um gives 0.40, (50, 300) um 56.1."""
+    from solver.scene import load_scene
+    from solver.sweep import RiceGansInputs, with_rice_gans
+    scene = load_scene(ROOT / "runs" / "ch5_traction_map.toml")
+    row = dict(land_width_m=land, groove_width_m=groove, tension_N=0.5, tape_speed_m_s=2.0)
+    (out,) = with_rice_gans([row], scene, RiceGansInputs())
+    D = 9e9 * 6.4e-6**3 / (12 * (1 - 0.3**2))
+    B = 0.5 / 12.7e-3 / 7.615e-3 * (land + groove) ** 4 / (6.4e-6 * D)
+    assert out["rice_gans_B"] == pytest.approx(B, rel=1e-12)
+    assert out["rice_gans_valid"] is valid and (B < 38.4) is valid
+    assert 0.0 <= out["rice_gans_traction"] <= 1.0 and "rice_gans_B" not in row
 
 
 def test_two_sub_communicators_match_serial(serial, tmp_path):
@@ -89,13 +129,17 @@ def test_resume_solves_only_the_missing_case_and_warm_equals_cold(serial, tmp_pa
     data = json.loads((out / "traction_map.json").read_text())
     key = (3e-4, 6e-4, 0.5, 2.0)
     warm = by_case(data["rows"])[key]
-    data["rows"] = [r for r in data["rows"] if r is not warm]
+    # a table of the version before the Rice & Gans columns: they are recomputed on resume
+    data["rows"] = [{k: v for k, v in r.items() if k not in RG_COLUMNS}
+                    for r in data["rows"] if r is not warm]
+    data.pop("rice_gans_inputs")
     (out / "traction_map.json").write_text(json.dumps(data))
     proc = run([*QUICK, "--out", str(out)], ranks=1)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert "skipping 3 finished cases" in proc.stdout
     after = by_case(rows(out))
     assert len(after) == 4 and all(r["converged"] for r in after.values())
+    assert all(r["rice_gans_traction"] is not None for r in after.values())
     old_runs = {r["run_id"] for r in data["rows"]}
     assert {k for k, r in after.items() if r["run_id"] not in old_runs} == {key}
     cold = after[key]
@@ -133,6 +177,8 @@ def test_bad_grid_is_refused(tmp_path):
     assert proc.returncode == 2 and "roller.land_width is swept" in proc.stderr
     proc = run([*QUICK, "--group-size", "2", "--out", str(tmp_path)], ranks=1)
     assert proc.returncode == 2 and "--group-size" in proc.stderr
+    proc = run([*QUICK, "--rg-friction", "0", "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2 and "friction = 0.0" in proc.stderr
 
 
 def test_retarget_changes_operation_constants_only():
