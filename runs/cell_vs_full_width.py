@@ -3,7 +3,8 @@
 
     mpirun -n 2 python cell_vs_full_width.py [--geometries 50_50,50_450,600_50]
         [--speeds 0.5,2,6] [--domains single-land,full-width] [--out DIR]
-        [--set table.key=value ...] [PETSc options]
+        [--set table.key=value ...] [--import-summary SUMMARY.json ...] [--table-only]
+        [PETSc options]
 
 For each geometry (2LL_2LG in um; scene ``runs/ch4_single_land_<2LL>_<2LG>.toml``: Table 4.2
 tape, T = 0.5 N) and each speed V [m/s] it solves the single-land cell (the scene as it is) and
@@ -34,7 +35,9 @@ the land nearest the tape centre y = Ly/2 (the land of ``flying_height_m``):
 Rank 0 keeps every solve in DIR/cell_vs_full_width.json (default
 results/cell_vs_full_width), written after each one; a rerun skips the solves already there
 with the same scene (every value in SI, [output] excepted), so an interrupted run continues,
-and prints the comparison table of all it has. Exit status: 0 done (failed solves included,
+and prints the comparison table of all it has. ``--import-summary`` adds a solve made by
+run_full_width.py on one of these scenes (matched by the same hash of its summary's scene; its
+(p - pa)/BWP is the summary's maximum over the whole wrap-centre line). Exit status: 0 done (failed solves included,
 counted), 2 bad input.
 """
 from __future__ import annotations
@@ -83,6 +86,11 @@ def parse_args(argv: list[str]):
     parser.add_argument("--out", default="results/cell_vs_full_width", help="record directory")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="TABLE.KEY=VALUE", help="override a scene value (both domains)")
+    parser.add_argument("--table-only", action="store_true",
+                        help="solve nothing: print the table of what the record holds")
+    parser.add_argument("--import-summary", action="append", default=[], metavar="SUMMARY.json",
+                        help="add a solve made by run_full_width.py (its summary.json) to the record "
+                        "(repeatable; its scene must be one of this run's, --set included)")
     own, petsc_args = split_petsc(argv)
     args = parser.parse_args(own)
     for text in args.overrides:
@@ -153,6 +161,50 @@ def land_figures(result, figures: dict) -> dict:
             "force_balance_residual": figures["force_balance_residual"]}
 
 
+def row_from_summary(path: Path, geometries, speeds, overrides) -> dict:
+    """A record row from a run_full_width.py summary.json of one of the scenes of this run
+    (raises ValueError otherwise). Its (p - pa)/BWP is the summary's maximum over the whole
+    wrap-centre line (the land's own maximum is not in a summary): an upper bound of the land's."""
+    figures = json.loads(Path(path).read_text())
+    scene = figures["scene"]
+    wanted = {k: v for k, v in scene.items() if k != "output"}
+    key = hashlib.sha1(json.dumps(wanted, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    for g in geometries:
+        for d in DOMAINS:
+            for v in speeds:
+                if scene_hash(scene_for(g, d, v, overrides)) == key:
+                    return _summary_row(figures, g, d, v, key)
+    raise ValueError(f"--import-summary {path}: its scene is none of the scenes of this run "
+                     "(geometries, domains, speeds and --set must match)")
+
+
+def _summary_row(figures: dict, geometry: str, domain: str, speed: float, key: str) -> dict:
+    lands, scene = figures["lands"], figures["scene"]
+    y_mid = figures["flying_height_point_m"][1]  # the centre of the land nearest Ly/2
+    k = min(range(len(lands)), key=lambda i: abs(0.5 * (lands[i]["y_min_m"] + lands[i]["y_max_m"]) - y_mid))
+    r = scene["roller"]
+    load = figures["belt_wrap_pressure_Pa"] * (r["wrap_end"] - r["wrap_start"]) \
+        * (r["land_width"] + r["groove_width"])
+    land = lands[k]
+    full = [x for x in lands if x["y_max_m"] - x["y_min_m"] > 0.99 * r["land_width"]] or lands
+    return dict(geometry=geometry, domain=domain, tape_speed_m_s=speed, scene_hash=key,
+                warm_start=False, converged=bool(figures["converged"]), message="imported from a "
+                "run_full_width.py summary.json; (p-pa)/BWP is the maximum over the wrap-centre line",
+                land_index=k, lands=len(lands), land_y_m=[land["y_min_m"], land["y_max_m"]],
+                traction_share=land["contact_force_N"] / load, traction_ratio=figures["traction_ratio"],
+                flying_height_m=figures["flying_height_m"],
+                overpressure_over_bwp=figures["air_overpressure_over_bwp_centre"],
+                overpressure_over_bwp_line_max=figures["air_overpressure_over_bwp_centre"],
+                contact_line_load_N_per_m=land["contact_line_load_N_per_m"],
+                air_line_load_N_per_m=land["air_line_load_N_per_m"],
+                contact_force_N=land["contact_force_N"],
+                edge_land_contact_line_load_N_per_m=full[0]["contact_line_load_N_per_m"],
+                cells=figures["mesh"]["cells"], dofs=figures["mesh"]["dofs"],
+                force_balance_residual=figures["force_balance_residual"],
+                newton_iterations=figures["solver"]["newton_iterations"],
+                wall_time_s=figures["solver"]["wall_time_s"], ranks=figures["mesh"]["ranks"])
+
+
 def _outermost_full(lands: list[dict], scene) -> dict:
     """The first land (lowest y) of the full land width (partial edge lands skipped)."""
     full = [x for x in lands if x["y_max_m"] - x["y_min_m"] > 0.99 * scene.roller.land_width]
@@ -200,6 +252,7 @@ def solve_chain(geometry: str, domain: str, speeds: list[float], overrides: list
             previous = 0.0
             row["message"] = str(err)
         row["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=_max())
+        row["ranks"] = comm.size
         record(row)
 
 
@@ -222,15 +275,19 @@ def write_record(rows: list[dict], out_dir: Path) -> None:
 
 
 # -- the table --------------------------------------------------------------------------------
-QUANTITIES = (("traction share", "traction_share", 1.0, ".4f"),
-              ("h nm", "flying_height_m", 1e9, ".1f"),
-              ("(p-pa)/BWP", "overpressure_over_bwp", 1.0, ".3f"),
-              ("q_c N/m", "contact_line_load_N_per_m", 1.0, ".3f"),
-              ("q_a N/m", "air_line_load_N_per_m", 1.0, ".3f"))
+# (header, key, scale, format, floor): no relative difference where both values are below floor
+# (the air figures of a land that carries no air load are solver noise)
+QUANTITIES = (("traction share", "traction_share", 1.0, ".5f", 0.0),
+              ("h nm", "flying_height_m", 1e9, ".2f", 0.0),
+              ("(p-pa)/BWP", "overpressure_over_bwp", 1.0, ".4f", 1e-3),
+              ("q_c N/m", "contact_line_load_N_per_m", 1.0, ".4f", 1e-3),
+              ("q_a N/m", "air_line_load_N_per_m", 1.0, ".4f", 1e-3))
 
 
-def _rel(full: float, cell: float) -> str:
-    return f"{100.0 * (full - cell) / abs(cell):+.1f} %" if cell else "-"
+def _rel(full: float, cell: float, floor: float) -> str:
+    if max(abs(full), abs(cell)) <= floor:
+        return "both ~0"
+    return f"{100.0 * (full - cell) / abs(cell):+.2g} %" if cell else "-"
 
 
 def comparison_table(rows: list[dict], geometries: list[str], speeds: list[float]) -> str:
@@ -238,7 +295,7 @@ def comparison_table(rows: list[dict], geometries: list[str], speeds: list[float
     each quantity, the full width's own traction ratio and land count, and the wall times."""
     last = {(r["geometry"], r["domain"], r["tape_speed_m_s"]): r for r in rows}
     head = ["(2LL, 2LG) um", "V m/s"] + [f"{q[0]}: cell / full / diff" for q in QUANTITIES] \
-        + ["full: traction ratio (all lands), lands", "wall s: cell / full"]
+        + ["full: traction ratio (all lands), lands", "wall s: cell / full (rk: ranks)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in geometries:
         for v in sorted(speeds):
@@ -250,7 +307,7 @@ def comparison_table(rows: list[dict], geometries: list[str], speeds: list[float
     return "\n".join(lines)
 
 
-def _value(row, key, scale, fmt) -> str:
+def _value(row, key, scale, fmt, floor=0.0) -> str:
     if row is None:
         return "not run"
     return format(row[key] * scale, fmt) if row["converged"] else "failed"
@@ -259,10 +316,11 @@ def _value(row, key, scale, fmt) -> str:
 def _cells(cell, full) -> list[str]:
     both = cell is not None and full is not None and cell["converged"] and full["converged"]
     out = [f"{_value(cell, k, s, f)} / {_value(full, k, s, f)} / "
-           + (_rel(full[k], cell[k]) if both else "-") for _, k, s, f in QUANTITIES]
+           + (_rel(full[k], cell[k], floor) if both else "-") for _, k, s, f, floor in QUANTITIES]
     out.append(f"{_value(full, 'traction_ratio', 1.0, '.4f')}, "
                + (str(full["lands"]) if full is not None and full["converged"] else "-"))
     out.append(" / ".join(f"{r['wall_time_s']:.0f}{'' if r['warm_start'] else ' (cold)'}"
+                          f"{', %d rk' % r['ranks'] if r.get('ranks') else ''}"
                           if r is not None else "-" for r in (cell, full)))
     return out
 
@@ -281,11 +339,16 @@ def main(argv=None) -> int:
             for d in args.domains:
                 for v in args.speeds:
                     scene_for(g, d, v, args.overrides)
-    except (SceneError, ValueError) as err:
+        imported = [row_from_summary(p, args.geometries, args.speeds, args.overrides)
+                    for p in args.import_summary]
+    except (SceneError, ValueError, OSError, KeyError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
     out_dir = Path(args.out)
     rows = comm.bcast(read_record(out_dir) if comm.rank == 0 else None, root=0)
+    rows += [r for r in imported if r["scene_hash"] not in {x["scene_hash"] for x in rows}]
+    if comm.rank == 0 and imported:
+        write_record(rows, out_dir)
     done = {r["scene_hash"] for r in rows if r["converged"]}
 
     def record(row):
@@ -297,7 +360,7 @@ def main(argv=None) -> int:
     say(f"cell vs full width: geometries {', '.join(args.geometries)}, V = "
         f"{', '.join(f'{v:g}' for v in args.speeds)} m/s, {comm.size} rank(s); "
         f"{len(done)} converged solves on record in {out_dir / RECORD}", flush=True)
-    for g in args.geometries:
+    for g in args.geometries if not args.table_only else []:
         for d in args.domains:
             solve_chain(g, d, args.speeds, args.overrides, comm, done, record)
     failed = sum(not r["converged"] for r in rows)

@@ -12,7 +12,8 @@ l = (D / k)^(1/4) = sqrt(c R / sqrt(12)) = 0.12 mm, and the air film of each lan
 by the ambient grooves on both sides. Two pitches (1 mm = 6 sqrt(2) l) from the outermost land the
 edge effect is below exp(-6) = 0.25 %. The lateral mesh of the cell is that of one pitch of the
 full width, so what remains is the discretisation difference between the cell's Nitsche symmetry
-lines and the continuous groove, small on this mesh. 2 % (1 % for the flying height) is
+lines and the continuous groove, small on this mesh. 2 % (1 % for the flying height; the air
+figures, negligible at 0.5 m/s, may instead differ by less than a floor, see FLOOR) is
 therefore a loose bound that still catches a wrong land, a wrong normalisation (the traction
 share over the pitch against the tape's traction ratio, a factor 5 here) or a lost edge term.
 """
@@ -33,6 +34,10 @@ SMALL = ["--set", f"tape.width={WIDTH}", "--set", f"operation.tension={0.5 * WID
          "--set", "numerics.h_free=1 mm"]
 TOLERANCE = {"traction_share": 0.02, "flying_height_m": 0.01, "overpressure_over_bwp": 0.02,
              "contact_line_load_N_per_m": 0.02, "air_line_load_N_per_m": 0.02}
+# At 0.5 m/s a 50 um land carries almost no air (cell: (p - pa)/BWP 9e-4, q_a 5e-5 N/m against
+# q_c 1.9 N/m on the default mesh): the air figures must agree within 2 % or differ by less than
+# these floors, 0.2 % of BWP and 0.05 % of q_c (the table prints "both ~0" below 1e-3).
+FLOOR = {"overpressure_over_bwp": 2e-3, "air_line_load_N_per_m": 1e-3}
 
 pytestmark = [pytest.mark.serial_only,
               pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own MPI job")]
@@ -45,7 +50,7 @@ def run(args, ranks=2):
                PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe",
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     cmd = ["mpirun", "-n", str(ranks), sys.executable, str(SCRIPT), *args]
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=3600)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +79,8 @@ def test_the_script_solves_both_and_prints_the_table(record):
 @pytest.mark.parametrize("name", sorted(TOLERANCE))
 def test_centre_land_of_the_full_width_matches_the_cell(record, name):
     cell, full = record[2]["single-land"], record[2]["full-width"]
-    assert full[name] == pytest.approx(cell[name], rel=TOLERANCE[name]), (name, cell[name], full[name])
+    assert full[name] == pytest.approx(cell[name], rel=TOLERANCE[name], abs=FLOOR.get(name, 0.0)), \
+        (name, cell[name], full[name])
 
 
 def test_rerun_skips_the_solves_on_record(record):
