@@ -108,8 +108,8 @@ def load_sweep(args, cases, world):
 def rice_gans_inputs(args):
     """The --rg-* options in SI."""
     from solver.sweep import RiceGansInputs
-    return RiceGansInputs(groove_depth=args.rg_groove_depth * 1e-6, friction=args.rg_friction,
-                          asperity_height=args.rg_asperity_height * 1e-6)
+    return RiceGansInputs(groove_depth=args.rg_groove_depth / 1e6, friction=args.rg_friction,
+                          asperity_height=args.rg_asperity_height / 1e6)
 
 
 class Writer:
