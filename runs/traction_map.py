@@ -13,12 +13,17 @@ ranks; each solves whole case groups (one (2LL, 2LG, T), its speeds increasing, 
 warm-started from the previous one). After each round of groups rank 0 writes
 DIR/traction_map.json and .csv atomically; at the end DIR/traction_map.png and .pdf.
 Rerunning into the same DIR skips the cases already there (same scene and inputs).
+Every row also gets the Rice & Gans closed-form traction of its case and whether the case is
+inside that model's range (B < 38.4), from the scene, the case and the --rg-* inputs (groove
+depth [um], friction coefficient, asperity height [um]; not in the scene), recomputed whenever
+the table is written; the map draws it beside the FE value.
 Exit status: 0 the table is complete (failed cases included, counted), 2 bad input,
 3 with --strict when a case of the grid failed.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import sys
 import time
@@ -49,6 +54,12 @@ def parse_args(argv: list[str]):
     parser.add_argument("--retry-failed", action="store_true",
                         help="solve again the cases the table records as failed")
     parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    parser.add_argument("--rg-groove-depth", type=float, default=50.0,
+                        help="Rice & Gans groove depth G_D [um] (default 50)")
+    parser.add_argument("--rg-friction", type=float, default=0.3,
+                        help="Rice & Gans static friction coefficient f (default 0.3)")
+    parser.add_argument("--rg-asperity-height", type=float, default=0.5,
+                        help="Rice & Gans asperity height a [um] (default 0.5)")
     own, petsc_args = split_petsc(argv)
     return parser.parse_args(own), petsc_args
 
@@ -60,6 +71,13 @@ def grid_cases(args) -> list:
     lists = {k: getattr(args, k) or v for k, v in base.items()}
     return list(dict.fromkeys(Case(ll * 1e-6, lg * 1e-6, t, v) for ll, lg, t, v in itertools.product(
         lists["land_widths"], lists["groove_widths"], lists["tensions"], lists["speeds"])))
+
+
+def rice_gans_inputs(args):
+    """The --rg-* options in SI."""
+    from solver.sweep import RiceGansInputs
+    return RiceGansInputs(groove_depth=args.rg_groove_depth / 1e6, friction=args.rg_friction,
+                          asperity_height=args.rg_asperity_height / 1e6)
 
 
 def main(argv=None) -> int:
@@ -75,9 +93,14 @@ def main(argv=None) -> int:
     cases = grid_cases(args)
     try:
         sweep = sw.load_sweep(args.scene, args.overrides, cases, world.size, args.group_size)
+        inputs = rice_gans_inputs(args)
+        for case in cases:  # a bad --rg-* value fails here, before any solve
+            sw.rice_gans_case(case, sweep.base, inputs)
         out_dir = Path(args.out or sweep.base.output.directory)
         result = sw.drive(sweep, cases, out_dir, group_size=args.group_size,
-                          retry_failed=args.retry_failed, title="traction map", say=say)
+                          retry_failed=args.retry_failed, title="traction map", say=say,
+                          decorate=lambda rows: sw.with_rice_gans(rows, sweep.base, inputs),
+                          extra_meta={"rice_gans_inputs": dataclasses.asdict(inputs)})
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
@@ -90,39 +113,65 @@ def main(argv=None) -> int:
 
 def plot_map(rows: list[dict], out_dir: Path) -> None:
     """Fig. 5.15: per tension, the traction ratio over (2LL, 2LG) (rows) against speed
-    (columns); failed cases are marked. Writes traction_map.png and .pdf (rank 0 only)."""
+    (columns); failed cases are marked. Beside each FE value, the Rice & Gans traction fe/f of
+    the same case (second line of text and a marker in the cell's upper right corner on the same
+    colour scale: a circle inside the model's range B < 38.4, a square outside it). Writes
+    traction_map.png and .pdf (rank 0 only)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
+    from matplotlib.lines import Line2D
     tensions = sorted({r["tension_N"] for r in rows})
     geoms = sorted({(r["land_width_m"], r["groove_width_m"]) for r in rows})
     speeds = sorted({r["tape_speed_m_s"] for r in rows})
     if not rows:
         return
     fig, axes = plt.subplots(1, len(tensions), figsize=(2.6 + 1.1 * len(speeds) * len(tensions),
-                             1.2 + 0.45 * len(geoms)), squeeze=False, constrained_layout=True)
+                             1.9 + 0.5 * len(geoms)), squeeze=False, constrained_layout=True)
     for ax, tension in zip(axes[0], tensions):
-        grid = np.full((len(geoms), len(speeds)), np.nan)
-        for r in rows:
-            if r["tension_N"] == tension and r["converged"]:
-                grid[geoms.index((r["land_width_m"], r["groove_width_m"])),
-                     speeds.index(r["tape_speed_m_s"])] = r["traction_ratio"]
-        image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
-        for (i, j), value in np.ndenumerate(grid):
-            ax.text(j, i, "failed" if np.isnan(value) else f"{value:.2f}", ha="center", va="center",
-                    fontsize=7)
-        ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
-        ax.set_yticks(range(len(geoms)), [f"({a * 1e6:g}, {b * 1e6:g})" for a, b in geoms])
-        ax.set_xlabel("tape speed V [m/s]")
+        image = _map_panel(ax, [r for r in rows if r["tension_N"] == tension], geoms, speeds)
         ax.set_title(f"T = {tension:g} N")
     axes[0][0].set_ylabel("(2LL, 2LG) [um]")
     fig.colorbar(image, ax=axes[0].tolist(), label="traction ratio mu_e / mu_s\n(1 kept, 0 lost)")
+    marker = dict(color="none", markeredgecolor="k", markerfacecolor="0.8", markersize=7)
+    axes[0][0].legend(handles=[Line2D([], [], marker="o", label="Rice & Gans fe/f, B < 38.4 (in range)", **marker),
+                        Line2D([], [], marker="s", label="Rice & Gans fe/f, B >= 38.4 (out of range)",
+                               **marker)],
+               loc="upper left", bbox_to_anchor=(0.0, -0.22), ncol=2, fontsize=7,
+               title="cell text: FE traction ratio / RG value; colour of a marker: RG value",
+               title_fontsize=7)
     for ext in ("png", "pdf"):
         tmp = out_dir / f"traction_map.tmp.{ext}"
         fig.savefig(tmp, dpi=150)
         tmp.replace(out_dir / f"traction_map.{ext}")
     plt.close(fig)
+
+
+def _map_panel(ax, rows: list[dict], geoms: list, speeds: list):
+    """One tension's panel: the FE traction ratio as an image, the Rice & Gans value as text and
+    a marker per case; returns the image (for the colour bar)."""
+    import numpy as np
+    grid = np.full((len(geoms), len(speeds)), np.nan)
+    rg = {}
+    for r in rows:
+        ij = geoms.index((r["land_width_m"], r["groove_width_m"])), speeds.index(r["tape_speed_m_s"])
+        if r["converged"]:
+            grid[ij] = r["traction_ratio"]
+        if r.get("rice_gans_traction") is not None:
+            rg[ij] = (r["rice_gans_traction"], r["rice_gans_valid"])
+    image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+    for (i, j), value in np.ndenumerate(grid):
+        text = "failed" if np.isnan(value) else f"{value:.2f}"
+        if (i, j) in rg:
+            text += f"\nRG {rg[i, j][0]:.2f}"
+        ax.text(j - 0.05, i, text, ha="center", va="center", fontsize=6.5)
+    for (i, j), (value, valid) in rg.items():
+        ax.scatter([j + 0.36], [i - 0.3], c=[value], vmin=0.0, vmax=1.0, cmap="RdYlGn",
+                   marker="o" if valid else "s", s=28, edgecolors="k", linewidths=0.6)
+    ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
+    ax.set_yticks(range(len(geoms)), [f"({a * 1e6:g}, {b * 1e6:g})" for a, b in geoms])
+    ax.set_xlabel("tape speed V [m/s]")
+    return image
 
 
 if __name__ == "__main__":

@@ -10,7 +10,10 @@ The table (one row per case, SI units in the column names) lives in ``NAME.json`
 (authoritative, read on resume) and ``NAME.csv`` (NAME: ``traction_map`` for runs/traction_map.py,
 ``flying_height`` for runs/flying_height.py); both are written atomically. :func:`drive` is the
 whole sweep of a script (resume, sub-communicators, rounds, table writes); :func:`load_sweep` is
-the scripts' shared input check.
+the scripts' shared input check. A traction-map row also carries the Rice & Gans closed-form
+prediction of its case (``rice_gans_*`` columns, :func:`with_rice_gans`): computed from the row's
+inputs, the scene and :class:`RiceGansInputs` whenever the table is written, so a table of an
+older version without those columns gains them on resume.
 """
 from __future__ import annotations
 
@@ -34,6 +37,7 @@ from solver.pipeline import SteadyResult, summary
 from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene
 from solver import metrics
+from solver.rice_gans import RiceGans, rice_gans
 
 TABLE_NAME = "traction_map"
 TABLE_JSON, TABLE_CSV = f"{TABLE_NAME}.json", f"{TABLE_NAME}.csv"
@@ -42,9 +46,7 @@ SWEPT = (("roller", "land_width"), ("roller", "groove_width"), ("operation", "te
 INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre", "belt_wrap_pressure_Pa")
-COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, "newton_iterations",
-           "continuation_steps", "warm_start", "wall_time_s", "ranks", "sub_communicator", "run_id",
-           "message")
+RG_COLUMNS = ("rice_gans_traction", "rice_gans_B", "rice_gans_valid")
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,41 @@ class Group:
 
     def cases(self) -> list[Case]:
         return [Case(self.land_width, self.groove_width, self.tension, v) for v in self.speeds]
+
+
+@dataclass(frozen=True)
+class RiceGansInputs:
+    """What the Rice & Gans model needs beyond the scene (SI): groove depth G_D [m], static
+    friction coefficient f [-] and asperity height a [m]. Table 5.1 gives none of them; the
+    defaults are the plausible values of tests/test_rice_gans.py. The wrap angle is the scene's,
+    (wrap_end - wrap_start) / R; a is not the FE model's engagement height sigma."""
+    groove_depth: float = 50e-6
+    friction: float = 0.3
+    asperity_height: float = 0.5e-6
+
+
+def rice_gans_case(case: Case, scene: Scene, inputs: RiceGansInputs) -> RiceGans:
+    """The Rice & Gans prediction of one case on ``scene``'s tape, roller radius, wrap and air
+    viscosity; raises ValueError naming an input out of its range."""
+    t, r = scene.tape, scene.roller
+    return rice_gans(land_width=case.land_width, groove_width=case.groove_width,
+                     groove_depth=inputs.groove_depth, speed=case.tape_speed, tension=case.tension,
+                     width=t.width, radius=r.radius, wrap_angle=(r.wrap_end - r.wrap_start) / r.radius,
+                     friction=inputs.friction, asperity_height=inputs.asperity_height,
+                     thickness=t.thickness, density=t.density, E=t.youngs_modulus,
+                     nu=t.poisson_ratio, viscosity=scene.air.viscosity)
+
+
+def with_rice_gans(rows: list[dict], scene: Scene, inputs: RiceGansInputs) -> list[dict]:
+    """Copies of ``rows`` with the columns RG_COLUMNS (re)computed from each row's inputs:
+    ``rice_gans_traction`` fe/f [-], ``rice_gans_B`` [-] (Eq. 1.5.10), ``rice_gans_valid``
+    (B < 38.4, the model's stated range). Failed cases get them too (they need no solve)."""
+    out = []
+    for row in rows:
+        rg = rice_gans_case(Case(*(row[k] for k in INPUTS)), scene, inputs)
+        out.append({**row, "rice_gans_traction": float(rg.traction), "rice_gans_B": float(rg.B),
+                    "rice_gans_valid": bool(rg.valid)})
+    return out
 
 
 class Sweep:
@@ -279,11 +316,14 @@ class SweepRun:
 
 def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1,
           retry_failed: bool = False, name: str = TABLE_NAME, title: str = "sweep",
-          say: Callable = print) -> SweepRun:
+          say: Callable = print, decorate: Callable | None = None,
+          extra_meta: dict | None = None) -> SweepRun:
     """Solve the cases of ``cases`` missing from ``out_dir``/``name``.json (collective on
     COMM_WORLD): split it into sub-communicators of ``group_size`` ranks, deal the case groups in
     rounds, write the table on rank 0 after each round and at the end. ``say`` prints (rank 0).
-    Raises ValueError when the table there belongs to another scene."""
+    ``decorate(rows) -> rows`` (e.g. the Rice & Gans columns) is applied before every write and
+    ``extra_meta`` joins the table's metadata. Raises ValueError when the table there belongs to
+    another scene."""
     from mpi4py import MPI
     world, start = MPI.COMM_WORLD, time.perf_counter()
     table = world.bcast(read_table(out_dir, name) if world.rank == 0 else None, root=0)
@@ -300,16 +340,23 @@ def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1
         + (f" ({failed_kept} of them failed; --retry-failed solves them again)" if failed_kept else ""))
     run_id = world.bcast(f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}" if world.rank == 0
                          else None, root=0)
-    rows = _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say, name)
+    meta = {**sweep_meta(sweep), **(extra_meta or {})}
+
+    def write(rows: list[dict]) -> list[dict]:
+        rows = decorate(rows) if decorate else rows
+        write_table(rows, out_dir, meta, name)
+        return rows
+
+    rows = _run_rounds(sweep, cases, done, rows, write, group_size, run_id, start, say)
+    if world.rank == 0:
+        rows = write(rows)
     mine = [r for r in rows if row_key(r) in keys]
     failed = world.bcast(sum(not r["converged"] for r in mine) if world.rank == 0 else None, root=0)
-    if world.rank == 0:
-        write_table(rows, out_dir, sweep_meta(sweep), name)
     return SweepRun(sort_rows(mine) if world.rank == 0 else [], failed, len(done))
 
 
-def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, say, name) -> list[dict]:
-    """Split COMM_WORLD, solve the missing groups round by round, gather and write the table
+def _run_rounds(sweep, cases, done, rows, write, group_size, run_id, start, say) -> list[dict]:
+    """Split COMM_WORLD, solve the missing groups round by round, gather and ``write`` the table
     on rank 0 after each round; return the rows (complete on rank 0)."""
     from mpi4py import MPI
     world = MPI.COMM_WORLD
@@ -323,8 +370,7 @@ def _run_rounds(sweep, cases, done, rows, out_dir, group_size, run_id, start, sa
         gathered = world.gather(mine if sub.rank == 0 else [], root=0)
         if world.rank == 0:
             new = [row for part in gathered for row in part]
-            rows = rows + new
-            write_table(rows, out_dir, sweep_meta(sweep), name)
+            rows = write(rows + new)
             n_done += len(new)
             for r in new:
                 say(row_line(r))
