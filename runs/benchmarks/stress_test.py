@@ -1,0 +1,236 @@
+#!/usr/bin/env python3
+"""Stress test of the steady solver over the operating envelope (issue 6, item 4).
+
+    [mpirun -n N] python stress_test.py [--quick] [--full-width] [--only NAME;...]
+                                        [--csv FILE] [--strict] [PETSc options]
+
+Each case is a base scene plus ``table.key=value`` overrides, solved in-process by
+``solver.pipeline.solve_steady`` from rest (dry contact, then the speed continuation); a case
+that fails (SolverError, SceneError, a refused geometry) is a row with its reason and message and
+the sweep goes on. Base: the single-land cell of runs/ch4_single_land_50_450.toml (Table 4.2
+tape, T = 0.5 N) with the default scene's pattern (2LL, 2LG) = (300, 500) um at 6 m/s. Every
+parameter of the envelope is varied one at a time over its range (both ends and a middle
+value): tape speed 0-10 m/s, tension 0.1-1 N, 2LL/2LG from 1/12 to 12, thickness 3-12 um,
+numerics.h_land_edge 5-60 um, contact compliance P0 100 Pa - 1e7 Pa, the slip models and the
+incompressible film; then corner cases, and with ``--full-width`` the default full-width scene
+at the envelope's ends (minutes each). ``--quick`` is a short list.
+
+Prints a Markdown table on rank 0 (and writes it as CSV to ``--csv``): per case the varied
+parameters, converged or failed (PETSc's reason, the solver's message), Newton iterations,
+continuation steps, wall time, force-balance residual, traction ratio, flying height and the
+minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
+2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
+runs/recorded/stress_test.txt and .csv.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+RUNS = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(RUNS))
+from run_full_width import split_petsc  # noqa: E402
+
+SINGLE_LAND = RUNS / "ch4_single_land_50_450.toml"
+BASE = ("roller.land_width=300 um", "roller.groove_width=500 um", "operation.tape_speed=6 m/s",
+        "output.fields=false")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One stress case: ``group`` (the parameter varied), ``label`` (its value(s)) and the
+    overrides on top of the base scene (``scene`` None: the built-in default full-width scene)."""
+    group: str
+    label: str
+    overrides: tuple[str, ...] = ()
+    scene: Path | None = SINGLE_LAND
+
+    @property
+    def name(self) -> str:
+        return f"{self.group}:{self.label}"
+
+    def all_overrides(self) -> list[str]:
+        base = BASE if self.scene is SINGLE_LAND else ("output.fields=false",)
+        return [*base, *self.overrides]
+
+
+def _mesh(h_um: float) -> tuple[str, ...]:
+    """numerics.h_land_edge = h_um with h_land, h_groove raised to it where needed (geometry
+    validation: both must be >= h_land_edge)."""
+    return (f"numerics.h_land_edge={h_um:g} um", f"numerics.h_land={max(40.0, h_um):g} um",
+            f"numerics.h_groove={max(100.0, h_um):g} um")
+
+
+def sweep_cases() -> list[Case]:
+    """One-at-a-time sweep of every envelope parameter on the single-land base."""
+    cases = [Case("base", "(300, 500) um, 0.5 N, 6 m/s")]
+    cases += [Case("tape_speed", f"{v:g} m/s", (f"operation.tape_speed={v:g} m/s",))
+              for v in (0.0, 0.5, 2.0, 10.0)]
+    cases += [Case("tension", f"{t:g} N", (f"operation.tension={t:g} N",)) for t in (0.1, 0.3, 1.0)]
+    cases += [Case("2LL/2LG", f"({ll:g}, {lg:g}) um",
+                   (f"roller.land_width={ll:g} um", f"roller.groove_width={lg:g} um"))
+              for ll, lg in ((50, 600), (300, 300), (600, 50))]
+    cases += [Case("thickness", f"{c:g} um", (f"tape.thickness={c:g} um",)) for c in (3.0, 6.0, 12.0)]
+    cases += [Case("h_land_edge", f"{h:g} um", _mesh(h)) for h in (5.0, 20.0, 60.0)]
+    cases += [Case("compliance", f"{p:g} Pa", (f"contact.compliance={p:g} Pa",))
+              for p in (100.0, 1e3, 1e4, 1e6, 1e7)]
+    cases += [Case("slip", s, (f"air.slip={s}",)) for s in ("ambient", "none")]
+    cases += [Case("compressible", "false", ("air.compressible=false",)),
+              Case("compressible", "false, slip none", ("air.compressible=false", "air.slip=none"))]
+    return cases
+
+
+def corner_cases() -> list[Case]:
+    """Combinations at the envelope's edges."""
+    return [
+        Case("corner", "10 m/s, 0.1 N", ("operation.tape_speed=10 m/s", "operation.tension=0.1 N")),
+        Case("corner", "10 m/s, 3 um", ("operation.tape_speed=10 m/s", "tape.thickness=3 um")),
+        Case("corner", "10 m/s, 12 um, 1 N", ("operation.tape_speed=10 m/s", "tape.thickness=12 um",
+                                              "operation.tension=1 N")),
+        Case("corner", "6 m/s, P0 100 Pa", ("contact.compliance=100 Pa",)),
+        Case("corner", "10 m/s, P0 100 Pa, 0.1 N", ("operation.tape_speed=10 m/s",
+                                                   "contact.compliance=100 Pa", "operation.tension=0.1 N")),
+        Case("corner", "10 m/s, P0 1e7 Pa, 1 N", ("operation.tape_speed=10 m/s",
+                                                 "contact.compliance=1e7 Pa", "operation.tension=1 N")),
+        Case("corner", "0.5 m/s, P0 1e7 Pa", ("operation.tape_speed=0.5 m/s", "contact.compliance=1e7 Pa")),
+        Case("corner", "(50, 600) um, 10 m/s, 0.1 N", ("roller.land_width=50 um", "roller.groove_width=600 um",
+                                                      "operation.tape_speed=10 m/s", "operation.tension=0.1 N")),
+        Case("corner", "(600, 50) um, 10 m/s, 1 N", ("roller.land_width=600 um", "roller.groove_width=50 um",
+                                                    "operation.tape_speed=10 m/s", "operation.tension=1 N")),
+        Case("corner", "(600, 50) um, 0.5 m/s, 3 um", ("roller.land_width=600 um", "roller.groove_width=50 um",
+                                                      "operation.tape_speed=0.5 m/s", "tape.thickness=3 um")),
+        Case("corner", "h 60 um, 10 m/s", (*_mesh(60.0), "operation.tape_speed=10 m/s")),
+        Case("corner", "incompressible, 10 m/s, 0.1 N", ("air.compressible=false", "operation.tape_speed=10 m/s",
+                                                        "operation.tension=0.1 N")),
+        Case("corner", "slip ambient, 10 m/s, 3 um", ("air.slip=ambient", "operation.tape_speed=10 m/s",
+                                                     "tape.thickness=3 um")),
+    ]
+
+
+def full_width_cases() -> list[Case]:
+    """The default full-width scene ((300, 500) um, 0.7 N, 6 m/s) at the envelope's ends."""
+    return [Case("full-width", label, overrides, scene=None) for label, overrides in (
+        ("10 m/s, 0.1 N", ("operation.tape_speed=10 m/s", "operation.tension=0.1 N")),
+        ("0.5 m/s, 1 N", ("operation.tape_speed=0.5 m/s", "operation.tension=1 N")),
+        ("6 m/s, P0 100 Pa", ("contact.compliance=100 Pa",)),
+    )]
+
+
+def quick_cases() -> list[Case]:
+    names = {"base:(300, 500) um, 0.5 N, 6 m/s", "tape_speed:10 m/s", "tension:0.1 N",
+             "2LL/2LG:(50, 600) um", "2LL/2LG:(600, 50) um", "compliance:100 Pa",
+             "corner:10 m/s, 0.1 N", "corner:6 m/s, P0 100 Pa"}
+    return [c for c in sweep_cases() + corner_cases() if c.name in names]
+
+
+_REASON = re.compile(r"SNES reason (-?\d+) \((\w+)\)")
+
+
+def run_case(case: Case, comm) -> dict:
+    """Solve one case from rest; a row with the figures, or the failure and its message."""
+    from solver.nonlinear import SolverError
+    from solver.pipeline import solve_steady, summary
+    from solver.scene import SceneError, load_scene
+    row = dict(group=case.group, case=case.label, overrides="; ".join(case.overrides),
+               scene="default full width" if case.scene is None else "single land",
+               converged=False, snes_reason="", newton_iterations="", continuation_steps="",
+               wall_time_s="", force_balance_residual="", traction_ratio="", flying_height_nm="",
+               min_land_clearance_nm="", message="")
+    start = time.perf_counter()
+    try:
+        scene = load_scene(case.scene, case.all_overrides())
+        figures = summary(solve_steady(scene, comm))
+    except (SolverError, SceneError, ValueError) as err:
+        reasons = _REASON.findall(str(err))
+        row.update(snes_reason=f"{reasons[-1][0]} {reasons[-1][1]}" if reasons else type(err).__name__,
+                   message=str(err), wall_time_s=round(time.perf_counter() - start, 1))
+        return row
+    s = figures["solver"]
+    row.update(converged=True, snes_reason=f"{s['snes_reason']} {s['snes_reason_name']}",
+               newton_iterations=s["newton_iterations"], continuation_steps=s["continuation_steps"],
+               wall_time_s=round(s["wall_time_s"], 1),
+               force_balance_residual=f"{figures['force_balance_residual']:.2e}",
+               traction_ratio=f"{figures['traction_ratio']:.5f}",
+               flying_height_nm=f"{1e9 * figures['flying_height_m']:.1f}",
+               min_land_clearance_nm=f"{1e9 * figures['min_land_clearance_m']:.1f}")
+    return row
+
+
+COLUMNS = ("group", "case", "converged", "snes_reason", "newton_iterations", "continuation_steps",
+           "wall_time_s", "force_balance_residual", "traction_ratio", "flying_height_nm",
+           "min_land_clearance_nm", "message")
+
+
+def markdown_row(row: dict) -> str:
+    cells = [str(row[k]) if k != "converged" else ("yes" if row[k] else "**FAILED**") for k in COLUMNS]
+    return "| " + " | ".join(c.replace("|", "/").replace("\n", " ") for c in cells) + " |"
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[*COLUMNS[:2], "scene", "overrides", *COLUMNS[2:]])
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def parse_args(argv: list[str]):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="a short list of cases")
+    parser.add_argument("--full-width", action="store_true",
+                        help="add the default full-width scene at the envelope's ends (minutes each)")
+    parser.add_argument("--only", default=None, metavar="NAME;...",
+                        help="run only these cases: group:label or a group name, separated by ';'")
+    parser.add_argument("--csv", default=None, help="write the table as CSV here")
+    parser.add_argument("--strict", action="store_true", help="exit 3 if a case failed")
+    own, petsc_args = split_petsc(argv)
+    return parser.parse_args(own), petsc_args
+
+
+def select(args) -> list[Case]:
+    cases = quick_cases() if args.quick else sweep_cases() + corner_cases()
+    if args.full_width:
+        cases += full_width_cases()
+    if args.only:
+        wanted = {w.strip() for w in args.only.split(";")}
+        cases = [c for c in sweep_cases() + corner_cases() + full_width_cases()
+                 if c.name in wanted or c.group in wanted]
+        if not cases:
+            raise SystemExit(f"error: --only {args.only!r} names no case; cases are "
+                             + "; ".join(c.name for c in sweep_cases() + corner_cases() + full_width_cases()))
+    return cases
+
+
+def main(argv=None) -> int:
+    args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    from mpi4py import MPI
+    from petsc4py import PETSc
+    PETSc.Options().insertString(" ".join(petsc_args))
+    comm = MPI.COMM_WORLD
+    say = print if comm.rank == 0 else (lambda *a, **k: None)
+    cases = select(args)
+    say(f"stress test: {len(cases)} cases on {comm.size} rank(s); base: {SINGLE_LAND.name} + "
+        + ", ".join(BASE))
+    say("| " + " | ".join(COLUMNS) + " |")
+    say("|" + "---|" * len(COLUMNS))
+    rows = []
+    for case in cases:
+        rows.append(run_case(case, comm))
+        say(markdown_row(rows[-1]), flush=True)
+        if args.csv and comm.rank == 0:
+            write_csv(rows, Path(args.csv))
+    failed = [r for r in rows if not r["converged"]]
+    say(f"\n{len(rows) - len(failed)} converged, {len(failed)} failed"
+        + (": " + ", ".join(f"{r['group']}:{r['case']}" for r in failed) if failed else ""))
+    return 3 if failed and args.strict else 0
+
+
+if __name__ == "__main__":
+    from solver.mpi_main import run
+    run(main)

@@ -1,0 +1,52 @@
+"""Stress cases of the operating envelope (runs/benchmarks/stress_test.py) on small meshes:
+every case is a valid scene, and the envelope's hardest corners converge to sensible figures."""
+import sys
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+from solver.mesh import geometry_params
+from solver.pipeline import solve_steady, summary
+from solver.scene import load_scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
+import stress_test  # noqa: E402
+
+# the single-land base on a coarse mesh (the stress test's own mesh is the default one)
+COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+ALL_CASES = stress_test.sweep_cases() + stress_test.corner_cases() + stress_test.full_width_cases()
+
+
+@pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
+def test_every_stress_case_is_a_valid_scene(case):
+    """The envelope's values pass the scene and geometry validation (no case fails on input)."""
+    scene = load_scene(case.scene, case.all_overrides())
+    geometry_params(scene)
+
+
+def test_case_names_are_unique():
+    names = [c.name for c in ALL_CASES]
+    assert len(names) == len(set(names))
+
+
+def _solve(overrides):
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *overrides, *COARSE])
+    return scene, summary(solve_steady(scene, MPI.COMM_WORLD))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [
+    ("operation.tape_speed=10 m/s", "operation.tension=0.1 N"),
+    ("operation.tape_speed=10 m/s", "tape.thickness=3 um"),
+    ("roller.land_width=600 um", "roller.groove_width=50 um", "operation.tension=1 N"),
+], ids=["10 m/s, 0.1 N", "10 m/s, 3 um", "(600, 50) um, 1 N"])
+def test_envelope_corner_converges(overrides):
+    """Envelope corners on the single-land cell: converged, forces balance, the tape flies
+    (0.3-10 um: a foil bearing at these speeds and tensions) and the traction ratio is in [0, 1]."""
+    scene, figures = _solve(overrides)
+    assert figures["converged"]
+    assert figures["force_balance_residual"] < 1e-6
+    assert 0.0 <= figures["traction_ratio"] <= 1.0
+    assert 0.3e-6 < figures["flying_height_m"] < 10e-6
