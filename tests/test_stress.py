@@ -32,7 +32,7 @@ def test_case_names_are_unique():
 
 
 def _solve(overrides):
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *overrides, *COARSE])
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, *overrides])
     return scene, summary(solve_steady(scene, MPI.COMM_WORLD))
 
 
@@ -40,7 +40,8 @@ def _solve(overrides):
 @pytest.mark.parametrize("overrides", [
     ("operation.tape_speed=10 m/s", "operation.tension=0.1 N"),
     ("operation.tape_speed=10 m/s", "tape.thickness=3 um"),
-    ("roller.land_width=600 um", "roller.groove_width=50 um", "operation.tension=1 N"),
+    ("roller.land_width=600 um", "roller.groove_width=50 um", "operation.tension=1 N",
+     "numerics.h_land_edge=20 um"),  # at most half the 50 um groove
 ], ids=["10 m/s, 0.1 N", "10 m/s, 3 um", "(600, 50) um, 1 N"])
 def test_envelope_corner_converges(overrides):
     """Envelope corners on the single-land cell: converged, forces balance, the tape flies
