@@ -47,6 +47,10 @@ INPUTS = ("land_width_m", "groove_width_m", "tension_N", "tape_speed_m_s")
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre", "belt_wrap_pressure_Pa")
 RG_COLUMNS = ("rice_gans_traction", "rice_gans_B", "rice_gans_valid")
+COLUMNS = ("scene_id", *INPUTS, "roller_speed_m_s", "converged", *FIGURES, *RG_COLUMNS,
+           "newton_iterations",
+           "continuation_steps", "warm_start", "wall_time_s", "ranks", "sub_communicator", "run_id",
+           "message")
 
 
 @dataclass(frozen=True)
