@@ -1,0 +1,262 @@
+#!/usr/bin/env python3
+"""Work-precision benchmark: run time against error of the summary figures, over the mesh,
+the grading, the element degree, the interior-penalty parameter and the linear solver.
+
+    python work_precision.py [SCENE.toml] [--ranks 2] [--out DIR] [--only NAME ...]
+        [--timeout 900] [--report] [--set table.key=value ...]
+
+Every setting is one run of runs/run_full_width.py under ``mpirun -n RANKS`` (fields off), so
+each has the same start-up cost a user pays and its own peak memory. The reference is the
+scene's mesh refined by the factors 1, 1/sqrt(2) and 1/2 (every [numerics] mesh size times the
+factor): each figure is Richardson-extrapolated from those three when they are in the
+asymptotic range (monotone, observed order in [0.5, 8]), else the finest of them is the
+reference and the printed table says so. The per-land contact load error is
+max_i |F_i - F_i,ref| / max_i |F_i,ref| over the contact forces of the lands in the wrap,
+against the finest level.
+
+Writes DIR/work_precision.json (all raw summaries; rerunning into DIR skips finished
+settings), DIR/work_precision.csv, DIR/work_precision.png (error against solve time, log-log)
+and prints a Markdown table with, last, the cheapest setting within 1 % on every figure.
+Recorded output: runs/recorded/work_precision_default/ (txt, csv, png, json).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+RUNS = Path(__file__).resolve().parents[1]
+SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
+FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
+REFERENCE = (("default", 1.0), ("ref 0.707", 2 ** -0.5), ("ref 0.5", 0.5))
+BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
+
+
+def mesh(factor: float, base: dict) -> list[str]:
+    return [f"numerics.{k}={base[k] * factor!r}" for k in SIZES]
+
+
+def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
+    """(name, --set overrides, PETSc options) of every setting swept, the scene's own first."""
+    n = base
+    return [
+        ("default", [], []),
+        ("mesh x1.2", mesh(1.2, n), []),
+        ("mesh x1.414", mesh(2 ** 0.5, n), []),
+        ("mesh x2", mesh(2.0, n), []),
+        ("h_land_edge x1.5", [f"numerics.h_land_edge={1.5 * n['h_land_edge']!r}"], []),
+        ("h_land_edge x2", [f"numerics.h_land_edge={2 * n['h_land_edge']!r}"], []),
+        ("growth 1.2", ["numerics.growth=1.2"], []),
+        ("growth 1.5", ["numerics.growth=1.5"], []),
+        ("h_groove x2", [f"numerics.h_groove={2 * n['h_groove']!r}"], []),
+        ("h_wrap, h_free x2", [f"numerics.h_wrap={2 * n['h_wrap']!r}",
+                               f"numerics.h_free={2 * n['h_free']!r}"], []),
+        ("h_wrap_line x2", [f"numerics.h_wrap_line={2 * n['h_wrap_line']!r}"], []),
+        *((f"{k} x0.5", [f"numerics.{k}={0.5 * n[k]!r}"], [])
+          for k in ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap")),
+        ("pressure Q1", ["numerics.pressure_degree=1"], []),
+        ("no tape inertia", ["tape.density=1e-6 kg/m^3"], []),
+        ("deflection Q3, mesh x2", ["numerics.degree=3", *mesh(2.0, n)], []),
+        ("penalty 4", ["numerics.penalty=4.0"], []),
+        ("penalty 16", ["numerics.penalty=16.0"], []),
+        ("LU, no redistribute", [], ["-steady_pc_type", "lu", "-steady_pc_factor_mat_solver_type", "mumps"]),
+        ("GMRES + ASM/ILU(1)", [], ["-steady_redistribute_ksp_type", "gmres",
+                                    "-steady_redistribute_pc_type", "asm",
+                                    "-steady_redistribute_sub_pc_type", "ilu",
+                                    "-steady_redistribute_sub_pc_factor_levels", "1",
+                                    "-steady_redistribute_ksp_rtol", "1e-10",
+                                    "-steady_redistribute_ksp_max_it", "2000"]),
+        ("GMRES + BoomerAMG", [], ["-steady_redistribute_ksp_type", "gmres",
+                                   "-steady_redistribute_pc_type", "hypre",
+                                   "-steady_redistribute_ksp_rtol", "1e-10",
+                                   "-steady_redistribute_ksp_max_it", "2000"]),
+    ]
+
+
+def run_one(scene, ranks, overrides, petsc, timeout) -> dict:
+    with tempfile.TemporaryDirectory() as out:
+        args = ["mpirun", "-n", str(ranks), sys.executable, str(RUNS / "run_full_width.py"),
+                *([scene] if scene else []), "--out", out, "--set", "output.fields=false"]
+        for item in overrides:
+            args += ["--set", item]
+        args += petsc
+        start = time.perf_counter()
+        try:
+            proc = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ),
+                                  timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"converged": False, "message": f"timeout after {timeout} s"}
+        wall = time.perf_counter() - start
+        path = Path(out) / "summary.json"
+        if proc.returncode != 0 or not path.exists():
+            return {"converged": False, "message": f"exit {proc.returncode}: {_reason(proc)}"}
+        s = json.loads(path.read_text())
+    s["process_wall_s"] = wall
+    return s
+
+
+def _reason(proc) -> str:
+    """The solver's own error line(s), not mpirun's abort banner."""
+    lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines()]
+    own = [ln for ln in lines if "converge" in ln.lower() or "error" in ln.lower()]
+    own = [ln for ln in own if not ln.startswith(("Primary job", "mpirun", "prterun"))]
+    return " / ".join((own or lines[-3:])[:2])[:400]
+
+
+def richardson(values, ratio):
+    """(order, extrapolated) from coarse -> fine values; order nan outside the asymptotic range."""
+    f1, f2, f3 = values
+    if f2 == f3 or (f1 - f2) / (f2 - f3) <= 0:
+        return float("nan"), f3
+    order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+    if not 0.5 <= order <= 8:
+        return order, f3
+    return order, f3 + (f3 - f2) / (ratio**order - 1)
+
+
+def reference(results: dict) -> dict:
+    """Reference value of every figure, the finest level's land forces and how each was got."""
+    levels = [results[name] for name, _ in REFERENCE]
+    failed = [name for (name, _), lv in zip(REFERENCE, levels) if not lv.get("converged")]
+    if failed:
+        sys.exit(f"work_precision: reference level(s) {', '.join(failed)} did not converge: "
+                 f"{results[failed[0]].get('message', '')}")
+    ref = {"how": {}, "lands": _land_forces(levels[-1])}
+    for key in FIGURES:
+        order, value = richardson([lv[key] for lv in levels], 2 ** 0.5)
+        ref[key] = value
+        ref["how"][key] = (f"Richardson, order {order:.2f}" if 0.5 <= order <= 8
+                           else f"finest level (order {order:.2f}: not asymptotic)")
+    return ref
+
+
+def _land_forces(s: dict) -> list[float]:
+    return [land["contact_force_N"] for land in s["lands"]]
+
+
+def errors(s: dict, ref: dict) -> dict:
+    out = {key: abs(s[key] - ref[key]) / abs(ref[key]) for key in FIGURES}
+    f, fr = _land_forces(s), ref["lands"]
+    scale = max(abs(v) for v in fr)
+    out["land_contact_force"] = (max(abs(a - b) for a, b in zip(f, fr)) / scale
+                                 if len(f) == len(fr) else float("nan"))
+    out["max"] = max(out.values())
+    return out
+
+
+def rows(results: dict, names: list[str], ref: dict) -> list[dict]:
+    table = []
+    for name in names:
+        s = results[name]
+        row = {"setting": name, "converged": bool(s.get("converged"))}
+        if row["converged"]:
+            sol = s["solver"]
+            row.update(dofs_w=s["mesh"]["dofs"]["w"], dofs_p=s["mesh"]["dofs"]["p"],
+                       newton=sol["newton_iterations"], linear=sol["linear_iterations"],
+                       solve_s=sol["solve_time_s"], job_s=s["process_wall_s"],
+                       peak_MB=sol["peak_rss_MB_max_rank"],
+                       **{k: s[k] for k in FIGURES},
+                       **{f"err_{k}": v for k, v in errors(s, ref).items()})
+        else:
+            row["message"] = s.get("message", "")
+        table.append(row)
+    return table
+
+
+def write_csv(path: Path, table: list[dict]) -> None:
+    keys = list(dict.fromkeys(k for row in table for k in row))
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(table)
+
+
+def plot(path: Path, table: list[dict], title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for row in (r for r in table if r["converged"]):
+        err = max(row["err_max"], 1e-6)
+        ax.loglog(row["job_s"], err, "o", color="C3" if row["setting"].startswith("ref") else "C0")
+        ax.annotate(row["setting"], (row["job_s"], err), fontsize=7, xytext=(3, 3),
+                    textcoords="offset points")
+    ax.axhline(BUDGET, color="k", lw=0.8, ls="--", label="1 % budget")
+    ax.set_xlabel("job wall time (mpirun to summary) [s]")
+    ax.set_ylabel("largest relative error of the summary figures")
+    ax.set_title(title, fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def print_table(table: list[dict], ref: dict) -> None:
+    print("| setting | dofs w + p | Newton | linear | solve s | job s | peak MB/rank | traction "
+          "| err traction | err flying h | err overpressure | err land loads | max err |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in table:
+        if not r["converged"]:
+            print(f"| {r['setting']} | failed: {r['message'][:160]} |||||||||||")
+            continue
+        print(f"| {r['setting']} | {r['dofs_w']} + {r['dofs_p']} | {r['newton']} | {r['linear']} "
+              f"| {r['solve_s']:.1f} | {r['job_s']:.1f} | {r['peak_MB']:.0f} | {r['traction_ratio']:.5f} "
+              f"| {r['err_traction_ratio']:.2%} | {r['err_flying_height_m']:.2%} "
+              f"| {r['err_air_overpressure_over_bwp_centre']:.2%} | {r['err_land_contact_force']:.2%} "
+              f"| {r['err_max']:.2%} |")
+    print("\nReference: " + "; ".join(f"{k} = {ref[k]:.6g} ({ref['how'][k]})" for k in FIGURES)
+          + "; land contact forces: finest level.")
+    ok = [r for r in table if r["converged"] and r["err_max"] <= BUDGET and not r["setting"].startswith("ref")]
+    if ok:
+        best = min(ok, key=lambda r: r["job_s"])
+        print(f"Cheapest setting within {BUDGET:.0%} on every figure: {best['setting']} "
+              f"(job {best['job_s']:.1f} s, max error {best['err_max']:.2%}).")
+    else:
+        print(f"No setting is within {BUDGET:.0%} on every figure.")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("scene", nargs="?", help="scene TOML (default: the built-in default scene)")
+    parser.add_argument("--ranks", type=int, default=2)
+    parser.add_argument("--out", default="results/work_precision")
+    parser.add_argument("--only", nargs="*", default=None, help="run only these settings")
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds per run")
+    parser.add_argument("--report", action="store_true", help="only print the table from DIR")
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    args = parser.parse_args()
+    sys.path.insert(0, str(RUNS.parent))
+    from solver.scene import load_scene
+    base = load_scene(args.scene, args.overrides).numerics
+    base = {k: getattr(base, k) for k in SIZES}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    store = out / "work_precision.json"
+    results = json.loads(store.read_text()) if store.exists() else {}
+    sweep = settings(base)
+    plan = sweep[:1] + [(n, mesh(f, base), []) for n, f in REFERENCE[1:]] + sweep[1:]
+    for name, overrides, petsc in plan:
+        wanted = args.only is None or name in args.only or name in dict(REFERENCE)
+        if name in results or not wanted or args.report:
+            continue
+        print(f"[work_precision] {name} ...", file=sys.stderr, flush=True)
+        results[name] = run_one(args.scene, args.ranks, args.overrides + overrides, petsc, args.timeout)
+        store.write_text(json.dumps(results, indent=1))
+    names = [n for n, _, _ in plan if n in results]
+    ref = reference(results)
+    table = rows(results, names, ref)
+    write_csv(out / "work_precision.csv", table)
+    plot(out / "work_precision.png", table, f"{args.scene or 'default scene'}, {args.ranks} ranks")
+    print(f"# work_precision.py {args.scene or '(default scene)'} --ranks {args.ranks} "
+          f"{' '.join('--set ' + o for o in args.overrides)}")
+    print_table(table, ref)
+
+
+if __name__ == "__main__":
+    main()
