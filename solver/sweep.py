@@ -4,7 +4,8 @@ A *case* is one (2LL, 2LG, T, V); a *case group* is one (2LL, 2LG, T) with its s
 solved on one mesh and one TapeProblem, its speeds in increasing order, each warm-started from the
 previous converged speed (``TapeProblem.retarget`` + ``continuation.solve(start_fraction=...)``:
 constants only, no form is recompiled). A case that does not converge is recorded with
-``converged = False`` and its message; the next speed of its group restarts from rest.
+``converged = False`` and its message; the next speed of its group restarts from rest. A warm
+start that fails is retried once from rest (its row says so in ``message``).
 
 The table (one row per case, SI units in the column names) lives in ``NAME.json``
 (authoritative, read on resume) and ``NAME.csv`` (NAME: ``traction_map`` for runs/traction_map.py,
@@ -194,12 +195,10 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
                 problem = TapeProblem(domain, scene)
             else:
                 problem.retarget(scene)
-            if not warm:
-                _rest(problem)
-            info = continuation.solve(problem, scene, start_fraction=previous / case.tape_speed if warm else 0.0)
+            info, warm, note = _solve_case(problem, scene, previous / case.tape_speed if warm else 0.0)
             figures = summary(SteadyResult(scene, domain, problem, info, metrics.owned_data(problem), 0.0))
             previous = case.tape_speed
-            row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, "")
+            row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, note)
         except SolverError as err:
             previous = 0.0  # the next speed starts from rest
             row = _row(case, None, warm, None, None, str(err))
@@ -207,6 +206,22 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
                    wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
         rows.append(row)
     return rows
+
+
+def _solve_case(problem: TapeProblem, scene: Scene, start_fraction: float):
+    """Continuation from the warm state at ``start_fraction`` of the case's speed (> 0), or from
+    rest; a warm start that fails is retried once from rest (a speed path from a neighbour can
+    stall where the path from rest does not). Returns (SolveInfo, warm, note); raises SolverError
+    when the path from rest fails too."""
+    if start_fraction > 0.0:
+        try:
+            return continuation.solve(problem, scene, start_fraction=start_fraction), True, ""
+        except SolverError as err:
+            note = f"warm start failed ({err}); solved from rest"
+    else:
+        note = ""
+    _rest(problem)
+    return continuation.solve(problem, scene), False, note
 
 
 def _max():
