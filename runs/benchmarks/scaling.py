@@ -11,7 +11,7 @@ assembly plus the factorisation and one linear solve with the same PETSc options
 solve / floor says how many such Newton steps the whole continuation costs. The driver prints
 a Markdown table and the fitted exponents a in time ~ DOFs^a and memory ~ DOFs^b (least
 squares in log-log over the factors, per rank count). Recorded output:
-runs/recorded/scaling_default.txt (not yet recorded: smoke-tested only).
+runs/recorded/scaling_default.txt.
 """
 from __future__ import annotations
 
