@@ -218,11 +218,13 @@ def solve_chain(geometry: str, domain: str, speeds: list[float], overrides: list
     warm-started from the previous converged one; ``record(row)`` is called after each solve
     (collective on ``comm``). Speeds whose scene hash is in ``skip`` are not solved (the chain
     then restarts from rest at the next missing speed)."""
-    from solver import continuation, metrics
+    from solver import metrics
     from solver.mesh import build_domain, geometry_params
     from solver.nonlinear import SolverError
     from solver.pipeline import SteadyResult, summary
     from solver.problem import TapeProblem
+    from mpi4py import MPI
+    from solver.sweep import solve_case
     mesh = problem = None
     previous = 0.0
     for speed in sorted(speeds):
@@ -240,25 +242,17 @@ def solve_chain(geometry: str, domain: str, speeds: list[float], overrides: list
                 problem = TapeProblem(mesh, scene)
             else:
                 problem.retarget(scene)
-            if not warm:
-                problem.u.x.array[:] = 0.0
-                problem.initial_guess()
-            info = continuation.solve(problem, scene, start_fraction=previous / speed if warm else 0.0)
+            info, warm, note = solve_case(problem, scene, previous / speed if warm else 0.0)
             result = SteadyResult(scene, mesh, problem, info, metrics.owned_data(problem), 0.0)
-            row.update(land_figures(result, summary(result)), converged=True,
-                       newton_iterations=info.newton_iterations)
+            row.update(land_figures(result, summary(result)), converged=True, warm_start=warm,
+                       message=note, newton_iterations=info.newton_iterations)
             previous = speed
         except SolverError as err:
             previous = 0.0
             row["message"] = str(err)
-        row["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=_max())
+        row["wall_time_s"] = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
         row["ranks"] = comm.size
         record(row)
-
-
-def _max():
-    from mpi4py import MPI
-    return MPI.MAX
 
 
 def read_record(out_dir: Path) -> list[dict]:

@@ -34,13 +34,12 @@ Exit status: 0 the table is complete (failed cases included, counted), 2 bad inp
 """
 from __future__ import annotations
 
-import argparse
 import itertools
 import sys
 import time
 from pathlib import Path
 
-from run_full_width import comma_numbers, split_petsc
+from run_full_width import split_petsc, sweep_parser
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_flying_height.toml"
@@ -50,20 +49,8 @@ QUICK = dict(speeds=[2.0, 4.0], tensions=[0.3, 0.9])
 
 
 def parse_args(argv: list[str]):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="base scene TOML")
-    parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
-    parser.add_argument("--group-size", type=int, default=1, help="ranks per sub-communicator")
-    parser.add_argument("--quick", action="store_true",
-                        help="the small test grid: T in {0.3, 0.9} N, V in {2, 4} m/s")
-    parser.add_argument("--speeds", type=comma_numbers, default=None, help="comma list [m/s]")
-    parser.add_argument("--tensions", type=comma_numbers, default=None, help="comma list [N]")
-    parser.add_argument("--retry-failed", action="store_true",
-                        help="solve again the cases the table records as failed")
-    parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    parser = sweep_parser(__doc__, DEFAULT_SCENE, "the small test grid: T in {0.3, 0.9} N, V in {2, 4} m/s",
+                          (("speeds", "m/s"), ("tensions", "N")))
     own, petsc_args = split_petsc(argv)
     return parser.parse_args(own), petsc_args
 

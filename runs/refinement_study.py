@@ -16,7 +16,6 @@ scene: runs/recorded/refinement_default.txt.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -24,15 +23,15 @@ from mpi4py import MPI
 
 from solver import metrics
 from solver.pipeline import flying_point, solve_steady, summary
+from solver.refinement import richardson, scaled_sizes
 from solver.scene import load_scene
 
-SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 
 
 def level(path, overrides, factor):
     base = load_scene(path, overrides)
-    sizes = [f"numerics.{k}={getattr(base.numerics, k) * factor!r}" for k in SIZES]
+    sizes = scaled_sizes(base.numerics, factor)
     start = time.perf_counter()
     result = solve_steady(load_scene(path, overrides + sizes), MPI.COMM_WORLD)
     figures = summary(result)
@@ -63,16 +62,6 @@ def count_extrema(values: np.ndarray, ignore: float) -> int:
             count += 1
         direction, last = d, v
     return count
-
-
-def richardson(values, ratio):
-    """(order, extrapolated value) from three values on meshes refined by ``ratio``; order nan
-    when the three are not monotone (no asymptotic range to extrapolate from)."""
-    f1, f2, f3 = values  # coarse -> fine
-    if (f2 - f3) == 0 or (f1 - f2) / (f2 - f3) <= 0:
-        return float("nan"), f3
-    order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
-    return order, f3 + (f3 - f2) / (ratio**order - 1)
 
 
 def error_estimate(rows, factors, key, ratio) -> str:

@@ -49,6 +49,26 @@ def comma_numbers(text: str) -> list[float]:
     return values
 
 
+def sweep_parser(doc: str, default_scene, quick_help: str, grid: tuple[tuple[str, str], ...]):
+    """The argument parser the sweep scripts share: scene, --out, --set, --group-size, --quick,
+    one comma list per swept quantity of ``grid`` ((option name, unit) pairs), --retry-failed
+    and --strict."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("scene", nargs="?", default=str(default_scene), help="base scene TOML")
+    parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
+    parser.add_argument("--group-size", type=int, default=1, help="ranks per sub-communicator")
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    for name, unit in grid:
+        parser.add_argument(f"--{name}", type=comma_numbers, default=None, help=f"comma list [{unit}]")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="solve again the cases the table records as failed")
+    parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    return parser
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -22,14 +22,13 @@ Exit status: 0 the table is complete (failed cases included, counted), 2 bad inp
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
 import sys
 import time
 from pathlib import Path
 
-from run_full_width import comma_numbers, split_petsc
+from run_full_width import split_petsc, sweep_parser
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
@@ -39,21 +38,10 @@ QUICK = dict(land_widths=[300.0, 600.0], groove_widths=[600.0], speeds=[1.0, 2.0
 
 
 def parse_args(argv: list[str]):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("scene", nargs="?", default=str(DEFAULT_SCENE), help="base scene TOML")
-    parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
-    parser.add_argument("--group-size", type=int, default=1, help="ranks per sub-communicator")
-    parser.add_argument("--quick", action="store_true", help="the small test grid: (2LL, 2LG) in "
-                        "{300, 600} x {600} um, V in {1, 2} m/s, T = 0.5 N")
-    for name, unit in (("land-widths", "um"), ("groove-widths", "um"), ("speeds", "m/s"),
-                       ("tensions", "N")):
-        parser.add_argument(f"--{name}", type=comma_numbers, default=None, help=f"comma list [{unit}]")
-    parser.add_argument("--retry-failed", action="store_true",
-                        help="solve again the cases the table records as failed")
-    parser.add_argument("--strict", action="store_true", help="exit 3 if a case of the grid failed")
+    parser = sweep_parser(__doc__, DEFAULT_SCENE, "the small test grid: (2LL, 2LG) in "
+                          "{300, 600} x {600} um, V in {1, 2} m/s, T = 0.5 N",
+                          (("land-widths", "um"), ("groove-widths", "um"), ("speeds", "m/s"),
+                           ("tensions", "N")))
     parser.add_argument("--rg-groove-depth", type=float, default=50.0,
                         help="Rice & Gans groove depth G_D [um] (default 50)")
     parser.add_argument("--rg-friction", type=float, default=0.3,

@@ -366,15 +366,17 @@ def build_scene(data: dict[str, dict[str, Any]], overrides: list[str] = ()) -> S
     return Scene(**parts)
 
 
+def read_scene_file(path: str | Path) -> dict:
+    """The tables of a TOML scene file; SceneError if it is missing or not valid TOML."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise SceneError(f"scene file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"scene file {str(path)!r} is not valid TOML: {err}") from None
+
+
 def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:
     """Read a TOML scene file (None: the defaults) and apply overrides."""
-    data = {}
-    if path is not None:
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise SceneError(f"scene file {str(path)!r} does not exist") from None
-        except tomllib.TOMLDecodeError as err:
-            raise SceneError(f"scene file {str(path)!r} is not valid TOML: {err}") from None
-    return build_scene(data, list(overrides))
+    return build_scene({} if path is None else read_scene_file(path), list(overrides))
 

@@ -26,7 +26,6 @@ import json
 import math
 import os
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -36,7 +35,7 @@ from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SolverError
 from solver.pipeline import SteadyResult, summary
 from solver.problem import TapeProblem
-from solver.scene import Scene, SceneError, build_scene
+from solver.scene import Scene, SceneError, build_scene, read_scene_file
 from solver import metrics
 from solver.rice_gans import RiceGans, rice_gans
 
@@ -195,7 +194,7 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
                 problem = TapeProblem(domain, scene)
             else:
                 problem.retarget(scene)
-            info, warm, note = _solve_case(problem, scene, previous / case.tape_speed if warm else 0.0)
+            info, warm, note = solve_case(problem, scene, previous / case.tape_speed if warm else 0.0)
             figures = summary(SteadyResult(scene, domain, problem, info, metrics.owned_data(problem), 0.0))
             previous = case.tape_speed
             row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, note)
@@ -208,7 +207,7 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
     return rows
 
 
-def _solve_case(problem: TapeProblem, scene: Scene, start_fraction: float):
+def solve_case(problem: TapeProblem, scene: Scene, start_fraction: float):
     """Continuation from the warm state at ``start_fraction`` of the case's speed (> 0), or from
     rest; a warm start that fails is retried once from rest (a speed path from a neighbour can
     stall where the path from rest does not). Returns (SolveInfo, warm, note); raises SolverError
@@ -310,12 +309,7 @@ def load_sweep(scene_path: str, overrides: list[str], cases: list[Case], world_s
                group_size: int) -> Sweep:
     """The Sweep of a base scene file with every case's scene checked and the group size checked
     against the rank count; raises SceneError/ValueError naming the bad input."""
-    try:
-        data = tomllib.loads(Path(scene_path).read_text())
-    except FileNotFoundError:
-        raise ValueError(f"scene file {scene_path!r} does not exist") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"scene file {scene_path!r} is not valid TOML: {err}") from None
+    data = read_scene_file(scene_path)
     sweep = Sweep(data, overrides)
     for case in cases:
         sweep.scene(case)

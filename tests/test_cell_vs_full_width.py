@@ -18,12 +18,10 @@ therefore a loose bound that still catches a wrong land, a wrong normalisation (
 share over the pitch against the tape's traction ratio, a factor 5 here) or a lost edge term.
 """
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from launch import mpirun
 from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,13 +42,7 @@ pytestmark = [pytest.mark.serial_only,
 
 
 def run(args, ranks=2):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_btl_tcp_if_include="lo", OMPI_MCA_oob_tcp_if_include="lo",
-               OMPI_MCA_rmaps_base_oversubscribe="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-               PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe",
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    cmd = ["mpirun", "-n", str(ranks), sys.executable, str(SCRIPT), *args]
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=3600)
+    return mpirun(SCRIPT, args, ranks, timeout=3600)
 
 
 @pytest.fixture(scope="module")

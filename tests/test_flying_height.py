@@ -5,13 +5,12 @@ tests start their own MPI jobs, so they are skipped inside an MPI-launched pytes
 of the findings check runs everywhere).
 """
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from launch import mpirun
 from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,13 +25,7 @@ spawns_mpi = pytest.mark.skipif(MPI.COMM_WORLD.size > 1, reason="starts its own 
 
 
 def run(args, ranks):
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
-               OMPI_MCA_btl_tcp_if_include="lo", OMPI_MCA_oob_tcp_if_include="lo",
-               OMPI_MCA_rmaps_base_oversubscribe="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
-               PRTE_MCA_rmaps_default_mapping_policy=":oversubscribe",
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    cmd = ["mpirun", "-n", str(ranks), sys.executable, str(SCRIPT), *args]
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    return mpirun(SCRIPT, args, ranks)
 
 
 def by_case(out: Path) -> dict:

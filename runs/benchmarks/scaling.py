@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
-SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
 
 
 def worker(scene_path, overrides, factor, out):
@@ -35,11 +34,12 @@ def worker(scene_path, overrides, factor, out):
     from mpi4py import MPI
     from solver.nonlinear import SteadySolver
     from solver.pipeline import solve_steady, summary
+    from solver.refinement import scaled_sizes
     from solver.scene import load_scene
 
     comm = MPI.COMM_WORLD
     base = load_scene(scene_path, overrides)
-    sizes = [f"numerics.{k}={getattr(base.numerics, k) * factor!r}" for k in SIZES]
+    sizes = scaled_sizes(base.numerics, factor)
     scene = load_scene(scene_path, overrides + sizes)
     result = solve_steady(scene, comm)
     s = summary(result)

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import os
 import subprocess
 import sys
@@ -33,7 +32,10 @@ import time
 from pathlib import Path
 
 RUNS = Path(__file__).resolve().parents[1]
-SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
+sys.path.insert(0, str(RUNS.parent))
+from solver import refinement  # noqa: E402  (pure Python: no MPI in this driver process)
+
+SIZES = refinement.SIZES
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 REFERENCE = (("default", 1.0), ("ref 0.707", 2 ** -0.5), ("ref 0.5", 0.5))
 BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
@@ -111,15 +113,10 @@ def _reason(proc) -> str:
 
 
 def richardson(values, ratio):
-    """(order, extrapolated) from coarse -> fine values; order nan outside the asymptotic range."""
-    f1, f2, f3 = values
-    if f2 == f3 or (f1 - f2) / (f2 - f3) <= 0:
-        return float("nan"), f3
-    order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
-    if not 0.5 <= order <= 8:
-        return order, f3
-    return order, f3 + (f3 - f2) / (ratio**order - 1)
-
+    """(order, extrapolated) from coarse -> fine values; outside the asymptotic range (order nan
+    or not in [0.5, 8]) the finest value stands for the limit."""
+    order, value = refinement.richardson(values, ratio)
+    return order, value if 0.5 <= order <= 8 else values[-1]
 
 def reference(results: dict) -> dict:
     """Reference value of every figure, the finest level's land forces and how each was got."""
@@ -231,7 +228,6 @@ def main() -> None:
     parser.add_argument("--report", action="store_true", help="only print the table from DIR")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
-    sys.path.insert(0, str(RUNS.parent))
     from solver.scene import load_scene
     base = load_scene(args.scene, args.overrides).numerics
     base = {k: getattr(base, k) for k in SIZES}

@@ -1,0 +1,22 @@
+"""Mesh-refinement arithmetic shared by runs/refinement_study.py and the work-precision and
+scaling benchmarks (pure Python: importable where MPI must not start)."""
+from __future__ import annotations
+
+import math
+
+SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")  # [numerics], m
+
+
+def scaled_sizes(numerics, factor: float) -> list[str]:
+    """``--set`` overrides putting every mesh size of ``numerics`` (a Numerics) times ``factor``."""
+    return [f"numerics.{k}={getattr(numerics, k) * factor!r}" for k in SIZES]
+
+
+def richardson(values, ratio: float) -> tuple[float, float]:
+    """(order, extrapolated value) from three values on meshes refined by ``ratio``, coarse to
+    fine; order nan when the three are not monotone (no asymptotic range to extrapolate from)."""
+    f1, f2, f3 = values
+    if (f2 - f3) == 0 or (f1 - f2) / (f2 - f3) <= 0:
+        return float("nan"), f3
+    order = math.log((f1 - f2) / (f2 - f3)) / math.log(ratio)
+    return order, f3 + (f3 - f2) / (ratio**order - 1)
