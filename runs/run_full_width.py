@@ -132,6 +132,7 @@ def check_supported(scene) -> None:
 
 
 def report(figures: dict, out_dir: Path, say) -> None:
+    from solver.pipeline import EXIT_CELLS
     s = figures["solver"]
     if "transient" in figures:
         tr = figures["transient"]
@@ -145,6 +146,12 @@ def report(figures: dict, out_dir: Path, say) -> None:
         f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
         f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "
         f"{figures['force_balance_residual']:.2e}")
+    cells = figures["mesh"].get("wrap_exit_cells")
+    if cells is not None and cells < EXIT_CELLS:
+        say(f"warning: the wrap exit (sqrt(2 R h) = {figures['mesh']['wrap_exit_length_m'] * 1e6:.0f} "
+            f"um) holds {cells:.1f} cells of numerics.h_wrap_line, fewer than {EXIT_CELLS:g}: "
+            f"its pressure spike is under-resolved; set numerics.h_wrap_line <= "
+            f"{figures['mesh']['wrap_exit_length_m'] / EXIT_CELLS * 1e6:.0f} um")
     say(f"wrote {out_dir / 'summary.json'}")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from solver import compat
+from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
 
@@ -40,6 +40,8 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
         steps = _dry(problem, solver, n, final=not problem.with_air)
     if problem.with_air:
         steps += _speed(problem, solver, scene, start_fraction, rejected)
+    if problem.with_air:
+        check_pressure(problem)
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
@@ -107,3 +109,22 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         target = min(1.0, done * ratio)
     problem.sync()
     return steps
+
+
+def check_pressure(problem) -> None:
+    """Raise SolverError if the converged air pressure falls to vacuum (p <= 0) anywhere: the
+    density p / pa and the slip length lam_a pa / p have no meaning there, so the state is not
+    a solution of the physics, however small its residual. Seen at the wrap exit, where the
+    sub-ambient dip of an under-resolved exit grows into an oscillation (runs/recorded/flying_height.txt)."""
+    low = metrics.air_pressure_extremes(problem)["min"]
+    if low["p_Pa"] <= 0.0:
+        x, y = low["point_m"]
+        t = problem.domain.tags
+        near = 0.1 * (t.wrap_end - t.wrap_start)
+        where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
+                 " at the wrap entry" if abs(x - t.wrap_start) < near else "")
+        raise SolverError(
+            f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
+            f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
+            f"the mesh along x there (numerics.h_wrap_line = {problem.scene.numerics.h_wrap_line * 1e6:g} "
+            f"um now; try half of it), or lower the speed or raise the tension.")

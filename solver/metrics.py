@@ -173,6 +173,25 @@ def centre_line_overpressure(problem) -> float:
     return comm.allreduce(float(problem.p.x.array[:n][column].max(initial=-np.inf)), op=MPI.MAX)
 
 
+def air_pressure_extremes(problem) -> dict:
+    """Smallest and largest absolute air pressure p [Pa] over the pressure nodes and where
+    they lie (x, y) [m]; empty without air. Reduced over the communicator."""
+    if not problem.with_air:
+        return {}
+    comm, s = problem.domain.comm, problem.scene
+    n = problem.Q.dofmap.index_map.size_local
+    p = s.air.ambient_pressure + problem.c["bwp"].value * problem.p.x.array[:n]
+    xy = problem.Q.tabulate_dof_coordinates()[:n, :2]
+    out = {}
+    for name, pick in (("min", np.argmin), ("max", np.argmax)):
+        k = int(pick(p)) if n else None
+        local = (float(p[k]), [float(v) for v in xy[k]]) if n else None
+        found = [c for c in comm.allgather(local) if c is not None]
+        value, point = (min if name == "min" else max)(found, key=lambda c: c[0])
+        out[name] = {"p_Pa": value, "point_m": point}
+    return out
+
+
 def nodal_contact_pressure(problem, data: Owned) -> np.ndarray:
     """Contact pressure at the owned dofs [Pa]: the contact law at the nodes, plus (VI) the
     reaction divided by the lumped nodal area (mesh dependent at the corner line loads)."""

@@ -126,7 +126,7 @@ def summary(result: SteadyResult) -> dict:
         "mesh": {"cells": d.mesh.topology.index_map(2).size_global,
                  "dofs": {"w": imap.size_global * p.V.dofmap.index_map_bs,
                           "p": _free_pressure_dofs(p)},
-                 "ranks": comm.size},
+                 "ranks": comm.size, **_exit_resolution(result, h_f)},
         "solver": {"kind": result.scene.analysis.kind, "contact_model": result.scene.contact.model,
                    "newton_iterations": info.newton_iterations,
                    "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
@@ -142,6 +142,7 @@ def summary(result: SteadyResult) -> dict:
         "min_land_clearance_m": h_min,
         "max_penetration_m": max(0.0, -h_min),
         "air_overpressure_over_bwp_centre": metrics.centre_line_overpressure(p),
+        **_air_extremes(p, bwp),
         "contact_pressure_max_over_bwp": pc_max / bwp,
         "force_balance_residual": balance.residual,
         "force_balance_N": dataclasses.asdict(balance),
@@ -150,6 +151,33 @@ def summary(result: SteadyResult) -> dict:
         **({"transient": dataclasses.asdict(result.transient)}
            if getattr(result, "transient", None) is not None else {}),
     }
+
+
+EXIT_CELLS = 4.0  # cells of numerics.h_wrap_line per exit length below which the summary warns
+
+
+def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
+    """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
+    the flying height h_f) and how many cells of numerics.h_wrap_line it holds. Below
+    EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled there
+    (runs/recorded/flying_height.txt). Empty without air."""
+    if not result.problem.with_air or not h_f > 0:
+        return {}
+    length = float(np.sqrt(2 * result.scene.roller.radius * h_f))
+    return {"wrap_exit_length_m": length,
+            "wrap_exit_cells": length / result.scene.numerics.h_wrap_line}
+
+
+def _air_extremes(problem, bwp: float) -> dict:
+    """Summary keys of the smallest and largest air pressure (none without air)."""
+    ext = metrics.air_pressure_extremes(problem)
+    if not ext:
+        return {}
+    pa = problem.scene.air.ambient_pressure
+    return {"air_overpressure_max_over_bwp": (ext["max"]["p_Pa"] - pa) / bwp,
+            "air_overpressure_min_over_bwp": (ext["min"]["p_Pa"] - pa) / bwp,
+            "air_pressure_min_Pa": ext["min"]["p_Pa"],
+            "air_pressure_min_point_m": ext["min"]["point_m"]}
 
 
 def _clearance_function(problem) -> fem.Function:

@@ -63,3 +63,37 @@ def test_pressure_is_ambient_over_grooves_and_edges(grooved):
     values = metrics.point_values(p.p, np.array([[xc, groove_centre], [xc, 0.0], [xc, land_centre]]))
     assert values[0] == pytest.approx(0.0, abs=1e-12) and values[1] == pytest.approx(0.0, abs=1e-12)
     assert values[2] > 0.1
+
+
+@pytest.mark.slow
+def test_air_pressure_extremes_in_summary(grooved):
+    scene, result, figures = grooved
+    # the grooves are ambient (p_hat = 0 there), the wrap centre is above it
+    assert figures["air_overpressure_min_over_bwp"] <= 0.0 <= figures["air_overpressure_max_over_bwp"]
+    assert figures["air_overpressure_max_over_bwp"] >= figures["air_overpressure_over_bwp_centre"]
+    assert figures["air_pressure_min_Pa"] == pytest.approx(
+        scene.air.ambient_pressure * (1 + figures["air_overpressure_min_over_bwp"]
+                                      * scene.belt_wrap_pressure / scene.air.ambient_pressure))
+    assert figures["air_pressure_min_Pa"] > 0
+    assert len(figures["air_pressure_min_point_m"]) == 2
+
+
+@pytest.mark.slow
+def test_a_state_below_vacuum_is_refused(grooved):
+    """A converged state with p <= 0 somewhere is not a solution: SolverError names the mesh
+    setting to change (the check every steady solve ends with)."""
+    from solver.continuation import check_pressure
+    from solver.nonlinear import SolverError
+    scene, result, _ = grooved
+    problem = result.problem
+    saved = problem.p.x.array.copy()
+    check_pressure(problem)  # the real state passes
+    comm = problem.domain.comm
+    n = problem.Q.dofmap.index_map.size_local
+    if comm.rank == comm.size - 1 and n:
+        problem.p.x.array[n // 2] = -2 * scene.air.ambient_pressure / scene.belt_wrap_pressure
+    try:
+        with pytest.raises(SolverError, match=r"Pa <= 0 at .*numerics\.h_wrap_line"):
+            check_pressure(problem)
+    finally:
+        problem.p.x.array[:] = saved
