@@ -41,11 +41,13 @@ class GeometryTags:
 
 
 def x_pieces(p):
-    """Node coordinates [m] of the three x-pieces [0, L1], [L1, L2], [L2, Lx]."""
+    """Node coordinates [m] of the three x-pieces [0, L1], [L1, L2], [L2, Lx]: ``h_wrap_line``
+    at the entry line L1, ``h_wrap_exit`` (default ``h_wrap_line``) at the exit line L2."""
     g, hl = p.growth, p.h_wrap_line
+    he = hl if p.h_wrap_exit is None else p.h_wrap_exit
     return [graded_nodes(0.0, p.wrap_start, p.h_free, hl, p.h_free, g),
-            graded_nodes(p.wrap_start, p.wrap_end, hl, hl, p.h_wrap, g),
-            graded_nodes(p.wrap_end, p.length, hl, p.h_free, p.h_free, g)]
+            graded_nodes(p.wrap_start, p.wrap_end, hl, he, p.h_wrap, g),
+            graded_nodes(p.wrap_end, p.length, he, p.h_free, p.h_free, g)]
 
 
 def strip_layout(p):

@@ -53,12 +53,17 @@ def _check_sizes(p, land_width, groove_width):
     _require(p.h_land >= p.h_land_edge, "h_land", p.h_land,
              f"must be >= h_land_edge = {p.h_land_edge:g} m")
     shortest = min(p.wrap_start, p.wrap_end - p.wrap_start, p.length - p.wrap_end)
-    _require(p.h_wrap_line <= shortest, "h_wrap_line", p.h_wrap_line,
-             f"must be <= the shortest x-piece (wrap_start, wrap_end - wrap_start, "
-             f"length - wrap_end) = {shortest:g} m")
-    for n in ("h_wrap", "h_free"):
-        _require(getattr(p, n) >= p.h_wrap_line, n, getattr(p, n),
-                 f"must be >= h_wrap_line = {p.h_wrap_line:g} m")
+    lines = ["h_wrap_line"]
+    if p.h_wrap_exit is not None:
+        _check_positive(p, ("h_wrap_exit",))
+        lines.append("h_wrap_exit")
+    for line in lines:
+        _require(getattr(p, line) <= shortest, line, getattr(p, line),
+                 f"must be <= the shortest x-piece (wrap_start, wrap_end - wrap_start, "
+                 f"length - wrap_end) = {shortest:g} m")
+        for n in ("h_wrap", "h_free"):
+            _require(getattr(p, n) >= getattr(p, line), n, getattr(p, n),
+                     f"must be >= {line} = {getattr(p, line):g} m")
 
 
 def _check_wrap(p):
@@ -79,7 +84,8 @@ class FullWidthGeometry:
     centres a land at width/2. ``grooved=False``: smooth roller, the whole width is
     one land (tag LAND_BASE) and the pattern widths only bound the mesh sizes.
     Mesh sizes [m]: ``h_land_edge`` at land/groove edges and tape edges, ``h_land``
-    inside lands, ``h_groove`` inside grooves, ``h_wrap_line`` at the wrap lines,
+    inside lands, ``h_groove`` inside grooves, ``h_wrap_line`` at the wrap lines
+    (``h_wrap_exit``, if not None, at the exit line x = wrap_end instead),
     ``h_wrap`` inside the wrap, ``h_free`` outside it; ``growth`` in [1, 2] bounds
     the ratio of neighbouring cell sizes.
     """
@@ -96,6 +102,7 @@ class FullWidthGeometry:
     h_land: float = 40e-6
     h_groove: float = 100e-6
     h_wrap_line: float = 50e-6
+    h_wrap_exit: Optional[float] = None
     h_wrap: float = 400e-6
     h_free: float = 400e-6
     growth: float = 1.3
@@ -147,6 +154,7 @@ class SingleLandGeometry:
     h_land: float = 40e-6
     h_groove: float = 100e-6
     h_wrap_line: float = 50e-6
+    h_wrap_exit: Optional[float] = None
     h_wrap: float = 400e-6
     h_free: float = 400e-6
     growth: float = 1.3

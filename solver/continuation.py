@@ -123,8 +123,10 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
+        n = problem.scene.numerics
         raise SolverError(
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
-            f"the mesh along x there (numerics.h_wrap_line = {problem.scene.numerics.h_wrap_line * 1e6:g} "
-            f"um now; try half of it), or lower the speed or raise the tension.")
+            f"the mesh along x there (numerics.h_wrap_exit = {(n.h_wrap_exit or n.h_wrap_line) * 1e6:g} "
+            f"um now, numerics.h_wrap_line at the entry; try half of it), or lower the speed or "
+            f"raise the tension.")

@@ -153,19 +153,21 @@ def summary(result: SteadyResult) -> dict:
     }
 
 
-EXIT_CELLS = 4.0  # cells of numerics.h_wrap_line per exit length below which the summary warns
+EXIT_CELLS = 3.0  # cells of numerics.h_wrap_line per exit length below which run_full_width warns
 
 
 def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
-    the flying height h_f) and how many cells of numerics.h_wrap_line it holds. Below
-    EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled there
-    (runs/recorded/flying_height.txt). Empty without air."""
+    the flying height h_f) and how many cells of numerics.h_wrap_exit it holds. Below
+    EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled with
+    1.2-2.3 cells and converged everywhere with 3.8 or more (runs/recorded/flying_height.txt).
+    Empty without air."""
     if not result.problem.with_air or not h_f > 0:
         return {}
+    n = result.scene.numerics
     length = float(np.sqrt(2 * result.scene.roller.radius * h_f))
     return {"wrap_exit_length_m": length,
-            "wrap_exit_cells": length / result.scene.numerics.h_wrap_line}
+            "wrap_exit_cells": length / (n.h_wrap_exit or n.h_wrap_line)}
 
 
 def _air_extremes(problem, bwp: float) -> dict:

@@ -9,7 +9,8 @@ SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")
 
 def scaled_sizes(numerics, factor: float) -> list[str]:
     """``--set`` overrides putting every mesh size of ``numerics`` (a Numerics) times ``factor``."""
-    return [f"numerics.{k}={getattr(numerics, k) * factor!r}" for k in SIZES]
+    return [f"numerics.{k}={getattr(numerics, k) * factor!r}" for k in SIZES
+            + (("h_wrap_exit",) if numerics.h_wrap_exit is not None else ())]
 
 
 def richardson(values, ratio: float) -> tuple[float, float]:

@@ -93,7 +93,7 @@ def test_a_state_below_vacuum_is_refused(grooved):
     if comm.rank == comm.size - 1 and n:
         problem.p.x.array[n // 2] = -2 * scene.air.ambient_pressure / scene.belt_wrap_pressure
     try:
-        with pytest.raises(SolverError, match=r"Pa <= 0 at .*numerics\.h_wrap_line"):
+        with pytest.raises(SolverError, match=r"Pa <= 0 at .*numerics\.h_wrap_exit"):
             check_pressure(problem)
     finally:
         problem.p.x.array[:] = saved

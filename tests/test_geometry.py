@@ -105,6 +105,9 @@ def test_graded_nodes_short_interval():
     (FullWidthGeometry, DEFAULT, dict(pattern_offset=20e-3), "pattern_offset"),
     (FullWidthGeometry, DEFAULT, dict(h_land_edge=200 * UM), "h_land_edge"),
     (FullWidthGeometry, DEFAULT, dict(growth=3.0), "growth"),
+    (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=0.0), "h_wrap_exit"),
+    (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=800 * UM), "h_wrap"),
+    (SingleLandGeometry, SINGLE, dict(h_wrap_exit=10e-3), "h_wrap_exit"),
     (SingleLandGeometry, SINGLE, dict(land_width=-3e-4), "land_width"),
     (SingleLandGeometry, SINGLE, dict(wrap_start=6e-3), "wrap_start"),
     (SingleLandGeometry, SINGLE, dict(wrap_end=7.1e-3), "wrap_end"),
@@ -231,6 +234,21 @@ def test_full_width_speed_default():
     _build(build_full_width, FullWidthGeometry(**{**DEFAULT, "land_width": 50 * UM,
                                                    "groove_width": 300 * UM}))
     assert time.perf_counter() - t < 5.0
+
+
+@pytest.mark.parametrize("exit_size", [None, 10 * UM])
+def test_wrap_exit_size(exit_size):
+    """h_wrap_line at the entry line L1, h_wrap_exit (default h_wrap_line) at the exit line L2."""
+    p = SingleLandGeometry(**{**SINGLE, "h_wrap_exit": exit_size})
+    gt, _ = _build(build_single_land, p)
+    x, hx = gt.x_nodes, np.diff(gt.x_nodes)
+    for line, size in ((p.wrap_start, p.h_wrap_line), (p.wrap_end, exit_size or p.h_wrap_line)):
+        k = np.argmin(np.abs(x - line))
+        assert x[k] == pytest.approx(line, abs=1e-12)
+        # the two cells at the line: the size asked for (the coarser end of a piece may shrink a little)
+        assert 0.8 * size <= hx[k - 1] <= size * (1 + 1e-9) and 0.8 * size <= hx[k] <= size * (1 + 1e-9)
+    assert hx.min() == pytest.approx(min(p.h_wrap_line, exit_size or 1.0), rel=0.2)
+    assert hx.max() / hx.min() > 3 and (hx[1:] / hx[:-1]).max() <= p.growth * (1 + 1e-9)
 
 
 def test_single_land():
