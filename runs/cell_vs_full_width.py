@@ -112,8 +112,8 @@ def scene_for(geometry: str, domain: str, speed: float, overrides: list[str]):
 
 def scene_hash(scene) -> str:
     """Short hash of every scene value but [output]: a solve's identity on resume."""
-    values = scene.to_dict()
-    values.pop("output")
+    from solver.scene import identity_values
+    values = identity_values(scene.to_dict())
     return hashlib.sha1(json.dumps(values, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -167,7 +167,8 @@ def row_from_summary(path: Path, geometries, speeds, overrides) -> dict:
     wrap-centre line (the land's own maximum is not in a summary): an upper bound of the land's."""
     figures = json.loads(Path(path).read_text())
     scene = figures["scene"]
-    wanted = {k: v for k, v in scene.items() if k != "output"}
+    from solver.scene import identity_values
+    wanted = identity_values(scene)
     key = hashlib.sha1(json.dumps(wanted, sort_keys=True, default=str).encode()).hexdigest()[:12]
     for g in geometries:
         for d in DOMAINS:

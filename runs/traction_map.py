@@ -94,9 +94,73 @@ def main(argv=None) -> int:
         return 2
     if world.rank == 0:
         plot_map(result.rows, out_dir)
+    for line in check_findings(result.rows):
+        say(line)
     say(f"done: {len(cases)} cases, {result.failed} failed, {time.perf_counter() - start:.1f} s; "
         f"wrote {out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
     return 3 if (args.strict and result.failed) else 0
+
+
+LOST = 0.05  # traction ratio below which a case counts as having lost traction
+
+
+def _um(metres: float) -> int:
+    return round(metres * 1e6)
+
+
+def check_findings(rows: list[dict]) -> list[str]:
+    """The text's findings on the map (Sec. 5.4, Fig. 5.15), checked on the converged rows:
+    traction falls with speed; it falls with lower tension (as the ratio, and as the force
+    ratio x T, which is proportional to the contact force since BWP = T / (R Ly)); wide lands
+    with narrow grooves lose it first (ratio < LOST at the lowest speed); the narrowest land
+    keeps it at every speed. Report lines, not an assertion."""
+    ok = [r for r in rows if r["converged"]]
+    if not ok:
+        return ["findings check: no converged case"]
+    ratio = {(_um(r["land_width_m"]), _um(r["groove_width_m"]), r["tension_N"],
+              r["tape_speed_m_s"]): r["traction_ratio"] for r in ok}
+    geoms = sorted({k[:2] for k in ratio})
+    tensions = sorted({k[2] for k in ratio})
+    speeds = sorted({k[3] for k in ratio})
+    out = ["findings check (Sec. 5.4, Fig. 5.15; a report, not an assertion):"]
+    series = [[(x, ratio[k]) for x, k in pairs if k in ratio] for pairs in
+              ([(v, (*g, t, v)) for v in speeds] for g in geoms for t in tensions)]
+    out.append(_trend("traction falls with speed", series, rising=False))
+    for label, weight in (("ratio", lambda t: 1.0), ("force (ratio x T)", lambda t: t)):
+        by_t = [[(t, ratio[k] * weight(t)) for t, k in pairs if k in ratio] for pairs in
+                ([(t, (*g, t, v)) for t in tensions] for g in geoms for v in speeds)]
+        out.append(_trend(f"traction {label} grows with tension", by_t, rising=True))
+    loss = {}  # (2LL, 2LG) -> lowest speed with ratio < LOST at any tension (inf: kept)
+    for g in geoms:
+        lost = [k[3] for k, value in ratio.items() if k[:2] == g and value < LOST]
+        loss[g] = min(lost, default=float("inf"))
+    first = min(loss.values())
+    if first == float("inf"):
+        out.append(f"  wide lands with narrow grooves lose traction first: no case lost it (ratio < {LOST:g})")
+    else:
+        losers = [g for g in geoms if loss[g] == first]
+        widest = max(geoms, key=lambda g: g[0] / g[1])
+        verdict = "yes" if widest in losers else "NO"
+        out.append(f"  wide lands with narrow grooves lose traction first: {verdict}: first lost (ratio < "
+                   f"{LOST:g}) at {first:g} m/s by " + ", ".join(f"({a}, {b})" for a, b in losers)
+                   + f" um; largest 2LL/2LG ({widest[0]}, {widest[1]}) um")
+    narrow = min(g[0] for g in geoms)
+    worst = min(value for k, value in ratio.items() if k[0] == narrow)
+    verdict = "yes" if worst >= LOST else "NO"
+    out.append(f"  2LL = {narrow} um keeps traction at all speeds: {verdict} (smallest ratio {worst:.3f})")
+    return out
+
+
+def _trend(label: str, series: list[list[tuple[float, float]]], rising: bool) -> str:
+    """One verdict line: how many neighbouring steps of the series go the wrong way (ties at
+    zero traction count as right)."""
+    steps = [(a, b) for line in series for a, b in zip(line, line[1:])]
+    wrong = [(a, b) for a, b in steps if (b[1] < a[1] if rising else b[1] > a[1]) and
+             abs(b[1] - a[1]) > 1e-12]
+    if not steps:
+        return f"  {label}: not checked (fewer than two converged values per series)"
+    return f"  {label}: " + ("yes" if not wrong else f"NO in {len(wrong)} of {len(steps)} steps") \
+        + f" ({len(steps)} steps checked)"
 
 
 def plot_map(rows: list[dict], out_dir: Path) -> None:

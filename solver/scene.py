@@ -332,6 +332,21 @@ class Scene:
         return {name: dataclasses.asdict(getattr(self, name)) for name in TABLES}
 
 
+# Optional parameters added after sweep tables were recorded: left out of a scene's identity while
+# unset (None means the behaviour from before they existed), so those tables still resume.
+LATER_OPTIONAL = (("numerics", "h_wrap_exit"),)
+
+
+def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """A copy of a scene's ``to_dict()`` (or a summary's "scene") without [output] and without
+    the unset LATER_OPTIONAL keys: what resume hashes compare."""
+    out = {table: dict(v) for table, v in values.items() if table != "output"}
+    for table, key in LATER_OPTIONAL:
+        if table in out and out[table].get(key, None) is None:
+            out[table].pop(key, None)
+    return out
+
+
 def _parse_override(text: str) -> tuple[str, str, Any]:
     if "=" not in text or "." not in text.split("=", 1)[0]:
         raise SceneError(f"--set {text!r}: expected table.key=value")

@@ -35,7 +35,7 @@ from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SolverError
 from solver.pipeline import SteadyResult, summary
 from solver.problem import TapeProblem
-from solver.scene import Scene, SceneError, build_scene, read_scene_file
+from solver.scene import Scene, SceneError, build_scene, identity_values, read_scene_file
 from solver import metrics
 from solver.rice_gans import RiceGans, rice_gans
 
@@ -140,8 +140,7 @@ class Sweep:
 
 def scene_id(scene: Scene) -> str:
     """Short hash of every scene value except the swept ones and [output]."""
-    values = scene.to_dict()
-    values.pop("output")
+    values = identity_values(scene.to_dict())
     for table, key in SWEPT:
         values[table].pop(key)
     text = json.dumps(values, sort_keys=True, default=str)

@@ -197,3 +197,34 @@ def test_retarget_changes_operation_constants_only():
     with pytest.raises(ValueError, match="air film"):
         problem.retarget(load_scene(ROOT / "runs" / "ch5_traction_map.toml",
                                     overrides + ["operation.tape_speed=0"]))
+
+
+def _map_rows(values: dict) -> list[dict]:
+    """Rows of a map from {(2LL um, 2LG um, T, V): traction ratio or None (failed)}."""
+    return [{"land_width_m": lw * 1e-6, "groove_width_m": gw * 1e-6, "tension_N": t,
+             "tape_speed_m_s": v, "converged": r is not None, "traction_ratio": r}
+            for (lw, gw, t, v), r in values.items()]
+
+
+def test_findings_check_of_the_map():
+    """Each finding of Sec. 5.4 is checked and can come out NO (pure function, no solve)."""
+    import sys
+    sys.path.insert(0, str(ROOT / "runs"))
+    try:
+        from traction_map import check_findings
+    finally:
+        sys.path.remove(str(ROOT / "runs"))
+    text = {(50, 50, 0.3, 1): 0.99, (50, 50, 0.3, 2): 0.9, (50, 50, 0.5, 1): 0.98, (50, 50, 0.5, 2): 0.95,
+            (600, 50, 0.3, 1): 0.01, (600, 50, 0.3, 2): 0.0, (600, 50, 0.5, 1): 0.2, (600, 50, 0.5, 2): 0.0}
+    lines = "\n".join(check_findings(_map_rows(text)))
+    assert "traction falls with speed: yes (4 steps checked)" in lines
+    assert "traction ratio grows with tension: NO in 1 of 4 steps" in lines  # (50, 50) at 1 m/s
+    assert "traction force (ratio x T) grows with tension: yes (4 steps checked)" in lines
+    assert "lose traction first: yes: first lost (ratio < 0.05) at 1 m/s by (600, 50) um" in lines
+    assert "2LL = 50 um keeps traction at all speeds: yes (smallest ratio 0.900)" in lines
+    other = {**text, (50, 50, 0.3, 2): 0.995, (50, 50, 0.5, 1): 0.02, (50, 50, 0.5, 2): 0.01,
+             (600, 50, 0.3, 1): 0.3, (600, 50, 0.5, 1): None}
+    lines = "\n".join(check_findings(_map_rows(other)))
+    assert "traction falls with speed: NO in 1 of 3 steps" in lines  # the failed case is left out
+    assert "lose traction first: NO: first lost (ratio < 0.05) at 1 m/s by (50, 50) um" in lines
+    assert "2LL = 50 um keeps traction at all speeds: NO (smallest ratio 0.010)" in lines
