@@ -12,7 +12,7 @@ from solver.mesh import build_domain, geometry_params
 from solver.problem import TapeProblem
 from solver.scene import load_scene
 from solver.transient import TransientSolver
-from solver.transient_output import TransientOutput, load_checkpoint, save_checkpoint
+from solver.transient_output import load_checkpoint, save_checkpoint
 
 SPEED = 30.0  # [m/s]: V^2 / c^2 = 0.16 with T' = 55 N/m, so the speed effect is 16 % of f_1
 FREE_SPAN = ["roller.grooved=false", "tape.width=1 mm", "operation.tension=0.055 N",
