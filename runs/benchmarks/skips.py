@@ -58,23 +58,31 @@ def problem_size(problem) -> int:
     return imap.size_local * problem.W.dofmap.index_map_bs
 
 
-def compile_cold(scene_path, overrides) -> float:
-    """Seconds to build the TapeProblem with an empty JIT cache (a fresh XDG_CACHE_HOME)."""
+def compile_cold(scene_path, overrides) -> tuple[float, float]:
+    """Seconds to build the TapeProblem on one rank with an empty JIT cache (a fresh
+    XDG_CACHE_HOME), and to build it again in the same process (the cache now warm): their
+    difference is the form compilation, the rest is the set-up of spaces and BCs."""
     with tempfile.TemporaryDirectory() as cache:
         code = ("import sys, time; sys.path.insert(0, %r)\n"
                 "from mpi4py import MPI\n"
                 "from solver.mesh import build_domain, geometry_params\n"
                 "from solver.problem import TapeProblem\nfrom solver.scene import load_scene\n"
                 "s = load_scene(%r, %r); d = build_domain(geometry_params(s), MPI.COMM_SELF)\n"
-                "t = time.perf_counter(); TapeProblem(d, s); print(time.perf_counter() - t)\n"
+                "t = time.perf_counter(); TapeProblem(d, s); t1 = time.perf_counter() - t\n"
+                "t = time.perf_counter(); TapeProblem(d, s); print(t1, time.perf_counter() - t)\n"
                 % (str(Path(__file__).resolve().parents[2]), scene_path, overrides))
-        env = dict(os.environ, XDG_CACHE_HOME=cache)
-        for key in [k for k in env if k.startswith(("OMPI_COMM_WORLD", "PMIX_", "OMPI_MCA_ess"))]:
-            env.pop(key)
+        # a singleton child: none of the launcher's variables (under mpirun they make MPI_Init
+        # look for a server it cannot reach), only the user's own settings
+        keep = {"OMPI_ALLOW_RUN_AS_ROOT", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM",
+                "OMPI_MCA_btl_tcp_if_include", "OMPI_MCA_oob_tcp_if_include"}
+        env = {k: v for k, v in os.environ.items()
+               if k in keep or not k.startswith(("OMPI_", "PMIX_", "OPAL_", "ORTE_", "PRTE_"))}
+        env["XDG_CACHE_HOME"] = cache
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
         if out.returncode != 0:
             raise RuntimeError(out.stderr[-2000:])
-        return float(out.stdout.strip().splitlines()[-1])
+        cold, warm = out.stdout.strip().splitlines()[-1].split()
+        return float(cold), float(warm)
 
 
 def main() -> None:
@@ -100,7 +108,7 @@ def main() -> None:
         f"{abs(a['load'] - b['load']) / abs(b['load']):.1e} (relative), clearance by "
         f"{abs(a['h_min'] - b['h_min']) * 1e9:.1e} nm.")
     say("\n2. Forms compiled once per sweep\n")
-    cold = compile_cold(args.scene, args.overrides) if comm.rank == 0 else None
+    cold, again = compile_cold(args.scene, args.overrides) if comm.rank == 0 else (None, None)
     start = time.perf_counter()
     problem = TapeProblem(domain, scene)
     warm = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
@@ -110,6 +118,7 @@ def main() -> None:
     retarget = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     say("| what | s |\n|---|---|")
     say(f"| TapeProblem, empty JIT cache (1 rank) | {cold:.2f} |" if comm.rank == 0 else "")
+    say(f"| the same again, warm JIT cache (1 rank, same process) | {again:.2f} |" if comm.rank == 0 else "")
     say(f"| TapeProblem, warm JIT cache ({comm.size} ranks) | {warm:.2f} |")
     say(f"| TapeProblem.retarget (a sweep's next case) | {retarget:.2e} |")
 
