@@ -160,7 +160,7 @@ def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
     the flying height h_f) and how many cells of numerics.h_wrap_exit it holds. Below
     EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled with
-    1.2-2.3 cells and converged everywhere with 3.8 or more (runs/recorded/flying_height.txt).
+    0.9-2.3 cells and converged everywhere with 3.8 or more (runs/recorded/flying_height.txt).
     Empty without air."""
     if not result.problem.with_air or not h_f > 0:
         return {}
