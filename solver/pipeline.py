@@ -153,14 +153,15 @@ def summary(result: SteadyResult) -> dict:
     }
 
 
-EXIT_CELLS = 3.0  # cells of numerics.h_wrap_line per exit length below which run_full_width warns
+EXIT_CELLS = 3.5  # cells of numerics.h_wrap_exit per exit length below which run_full_width warns
 
 
 def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
     the flying height h_f) and how many cells of numerics.h_wrap_exit it holds. Below
     EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled with
-    0.9-2.3 cells and converged everywhere with 3.8 or more (runs/recorded/flying_height.txt).
+    0.9-2.3 cells, two stress cases fell below vacuum with 3.0-3.4, and every state with 3.8 or more
+    was physical (runs/recorded/flying_height.txt, stress_test_rerun.txt).
     Empty without air."""
     if not result.problem.with_air or not h_f > 0:
         return {}
