@@ -160,8 +160,9 @@ def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
     the flying height h_f) and how many cells of numerics.h_wrap_exit it holds. Below
     EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled with
-    0.9-2.3 cells, two stress cases fell below vacuum with 3.0-3.4, and every state with 3.8 or more
-    was physical (runs/recorded/flying_height.txt, stress_test_rerun.txt).
+    0.9-2.3 cells and two stress cases fell below vacuum with 3.0-3.4 (one of them, on dolfinx
+    0.9, with 6.0 too; physical with 12.5 on both releases): runs/recorded/flying_height.txt,
+    stress_test_rerun.txt. A warning only: the vacuum check refuses what it must.
     Empty without air."""
     if not result.problem.with_air or not h_f > 0:
         return {}

@@ -58,14 +58,15 @@ def test_once_converged_below_vacuum_now_refused_and_resolved_by_the_exit_mesh()
     """Regression: the base cell at 2 m/s on the default mesh "converged" (recorded as such,
     traction 0.2422) to a state with p = -5e5 Pa at the land edge of the wrap exit (3.0 cells of
     h_wrap_line per exit length); it is now refused with the vacuum message, and with the exit
-    line at 25 um it converges to a physical state (p_min 91.5 kPa, traction 0.2416)."""
+    line at 12 um it converges to a physical state (p_min 92 kPa, traction 0.2417) on both
+    releases (at 25 um dolfinx 0.5.2 finds it too, dolfinx 0.9 a state below vacuum again)."""
     from solver.nonlinear import SolverError
     speed = ["operation.tape_speed=2 m/s"]
     scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed])
     with pytest.raises(SolverError, match=r"Pa <= 0 at .* at the wrap exit"):
         solve_steady(scene, MPI.COMM_WORLD)
-    fine = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed, "numerics.h_wrap_exit=25 um"])
+    fine = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed, "numerics.h_wrap_exit=12 um"])
     figures = summary(solve_steady(fine, MPI.COMM_WORLD))
     assert figures["converged"] and figures["air_pressure_min_Pa"] > 0.5 * 101.3e3
-    assert figures["mesh"]["wrap_exit_cells"] > 5
-    assert figures["traction_ratio"] == pytest.approx(0.2416, rel=2e-3)
+    assert figures["mesh"]["wrap_exit_cells"] > 10
+    assert figures["traction_ratio"] == pytest.approx(0.2417, rel=2e-3)
