@@ -112,9 +112,14 @@ def scene_for(geometry: str, domain: str, speed: float, overrides: list[str]):
 
 def scene_hash(scene) -> str:
     """Short hash of every scene value but [output]: a solve's identity on resume."""
+    return _values_hash(scene.to_dict())
+
+
+def _values_hash(values: dict) -> str:
+    """scene_hash of a scene's to_dict() or of a summary's "scene"."""
     from solver.scene import identity_values
-    values = identity_values(scene.to_dict())
-    return hashlib.sha1(json.dumps(values, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    text = json.dumps(identity_values(values), sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 # -- the figures of one land ----------------------------------------------------------------
@@ -167,9 +172,7 @@ def row_from_summary(path: Path, geometries, speeds, overrides) -> dict:
     wrap-centre line (the land's own maximum is not in a summary): an upper bound of the land's."""
     figures = json.loads(Path(path).read_text())
     scene = figures["scene"]
-    from solver.scene import identity_values
-    wanted = identity_values(scene)
-    key = hashlib.sha1(json.dumps(wanted, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    key = _values_hash(scene)
     for g in geometries:
         for d in DOMAINS:
             for v in speeds:

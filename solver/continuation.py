@@ -40,7 +40,6 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
         steps = _dry(problem, solver, n, final=not problem.with_air)
     if problem.with_air:
         steps += _speed(problem, solver, scene, start_fraction, rejected)
-    if problem.with_air:
         check_pressure(problem)
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
