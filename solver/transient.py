@@ -14,8 +14,10 @@ already in the steady effective tension). Why this one rather than BDF2 on (w, w
 * it works on the steady (w, p) space and Jacobian pattern as they are: no extra velocity field
   (BDF2 as a first-order system needs (w, w_t, p), 1.7x the unknowns of the LU factorisation,
   and new boundary conditions for w_t);
-* PETSc starts it consistently (two backward-Euler half steps give U_tt(0)) and estimates its
-  local error by backward differences, so TSAdapt works from the first step.
+* PETSc starts it by itself (two backward-Euler half steps of the first step give U_tt(0),
+  with an O(dt_1) error: keep the first step short, as ``transient.dt_initial`` = 10 ns does,
+  or the method is first order; tests/test_transient.py) and estimates its local error by
+  backward differences, so TSAdapt works from the first step.
 
 The pressure has only a first time derivative (compressible film) or none (incompressible): the
 Newmark relations then carry p_tt as an auxiliary variable. For m p_t + k p = 0 we computed the

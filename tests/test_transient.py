@@ -34,16 +34,24 @@ def span():
     return scene, problem, args
 
 
-def run_span(span, steps_per_period, periods, prefix, observer=None, start=None):
+def run_span(span, steps_per_period, periods, prefix, observer=None, start=None, first=None):
     """Fixed-step TSALPHA2 from mode 1 of the moving string (or from ``start`` = (u, u_t, t,
-    dt)); returns the solver."""
+    dt)); ``first``: the first step as a fraction of the others (PETSc derives U_tt(0) from two
+    backward-Euler half steps of the first step, an O(dt) error; a short first step removes it).
+    Returns the solver."""
     scene, problem, args = span
     period = 1 / moving_span.string_frequency(1, *args, SPEED)
     dt = period / steps_per_period * (1 + 1e-9)  # the last step is trimmed, none is added
-    settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt,
-                                   dt_min=dt / 10, dt_max=dt * 1.001)
+    dt0 = dt if first is None else first * dt
+    settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt0,
+                                   dt_min=dt0 / 10, dt_max=dt * 1.001)
     PETSc.Options()[prefix + "ts_adapt_type"] = "none"
     solver = TransientSolver(problem, settings, prefix=prefix, observer=observer)
+    if first is not None:
+        def post_step(ts):
+            solver._post_step(ts)
+            ts.setTimeStep(dt)
+        solver.ts.setPostStep(post_step)
     x = problem.V.tabulate_dof_coordinates()[:, 0]
     if start is None:
         solver.set_state(*moving_span.string_mode(1, *args, SPEED, x))
@@ -82,22 +90,26 @@ def test_free_vibration_matches_moving_span_frequency(span):
     assert np.abs(w).max() == pytest.approx(1.0, rel=0.02)          # little numerical damping
 
 
-def test_time_step_refinement_is_second_order(span):
-    """Half a period from mode 1 of the moving string with 10, 20, 40 steps against a reference
-    of 320 steps: the error falls by 4 per halving. At rho_inf = 0.9; at the default 0.5 we
-    measured order reduction at V = 30 m/s (1.78, 1.34 over the same steps; 1.97, 2.03 at V = 0),
-    not yet understood."""
+@pytest.mark.parametrize("radius, first", [(0.9, None), (0.5, 1e-4)])
+def test_time_step_refinement_is_second_order(span, radius, first):
+    """Half a period from mode 1 of the moving string at V = 30 m/s with 20, 40, 80 steps a
+    period against a reference of 640: the error falls by 4 per halving, at rho_inf = 0.9 and at
+    the default 0.5. At 0.5 the first step is 1e-4 of the others: with a full first step the
+    orders were 1.78, 1.34 (1.05 at 160), because PETSc's start (U_tt(0) from two backward-Euler
+    half steps) is first order; at V = 0, or with the short first step, they are 1.9-2.0.
+    Adaptive runs start with transient.dt_initial = 10 ns and are not affected."""
     scene, problem, _ = span
     comm = problem.domain.comm
     states = []
     for k, steps in enumerate((20, 40, 80, 640)):
-        PETSc.Options()[f"order{k}_ts_alpha_radius"] = 0.9
-        run_span(span, steps, 0.5, f"order{k}_")
+        prefix = f"order{radius:g}_{k}_".replace(".", "")
+        PETSc.Options()[prefix + "ts_alpha_radius"] = radius
+        run_span(span, steps, 0.5, prefix, first=first)
         states.append(problem.u.x.array.copy())
     *runs, ref = states
     errors = [np.sqrt(comm.allreduce(float(np.sum((a - ref) ** 2)), op=MPI.SUM)) for a in runs]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    print(f"errors against the 320-step reference {errors}, observed orders {orders}")
+    print(f"rho_inf {radius}: errors against the 320-step reference {errors}, observed orders {orders}")
     assert np.all((orders > 1.8) & (orders < 2.3))
 
 
