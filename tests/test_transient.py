@@ -197,3 +197,23 @@ def test_run_to_steady_state_matches_the_steady_solve(tmp_path):
     assert figures["transient"]["steady"]
     for key in ("traction_ratio", "flying_height_m"):
         assert figures[key] == pytest.approx(steady[key], rel=5e-3), key
+
+
+def test_benchmark_transient_prints_both_solves(tmp_path, capsys):
+    """runs/benchmarks/benchmark_transient.py on its narrow scene for 2 us: the steady solve,
+    the transient line (steps, step range, difference to the steady figures), the explicit step
+    count; the loose step tolerances it sets are removed afterwards."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "runs" / "benchmarks" / "benchmark_transient.py"
+    spec = importlib.util.spec_from_file_location("benchmark_transient", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = MPI.COMM_WORLD.bcast(str(tmp_path), root=0)
+    assert bench.main(["--set", "transient.final_time=2 us", "--out", out]) == 0
+    text = capsys.readouterr().out
+    if MPI.COMM_WORLD.rank == 0:
+        assert "steady SNES:" in text and "explicit 5 ns steps for the same time: 400" in text
+        assert "transient TS: CONVERGED_TIME at t = 2e-06 s" in text and "against the steady solve" in text
+        assert (tmp_path / "history.csv").exists()
+    assert not PETSc.Options().hasName("transient_ts_rtol")
