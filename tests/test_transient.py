@@ -170,25 +170,33 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
     assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
 
 
+NARROW = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
+          "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
+          "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+
+
 @pytest.mark.long
-def test_run_to_steady_state_matches_the_steady_solve(tmp_path):
-    """From the dry contact at rest, the scene's speed at t = 0, to a steady state: traction
-    ratio and flying height within 0.5 % of the SNES steady solution (continuation.solve).
-    Loose step tolerances (the path, not its accuracy, is what is thrown away here); measured in
-    a script with these settings: steady at 1.13 ms, 186 steps, 325 s on this shared 2-core
-    machine, -0.002 % (traction) and 0.000 % (flying height). Not yet run as this test."""
+@pytest.mark.parametrize("scene_file, overrides", [(None, NARROW),
+                                                   ("ch4_single_land_50_450.toml", [])])
+def test_run_to_steady_state_matches_the_steady_solve(tmp_path, scene_file, overrides):
+    """From the dry contact at rest, the speed ramped from 0 to the scene's in 1 ms, to a steady
+    state: traction ratio and flying height within 0.5 % of the SNES steady solution
+    (continuation.solve), on the default scene narrowed to 0.8 mm on a coarse mesh and on the
+    (50, 450) um single-land cell at 2 m/s. Loose step tolerances (the path, not its accuracy,
+    is thrown away). Recorded by runs/benchmarks/benchmark_transient.py in
+    runs/recorded/benchmark_transient.txt."""
+    from pathlib import Path
     from solver.pipeline import solve_steady, solve_transient, summary
-    overrides = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
-                 "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
-                 "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+    path = None if scene_file is None else Path(__file__).resolve().parents[1] / "runs" / scene_file
     opts = PETSc.Options()
     for key, value in (("ts_rtol", 0.3), ("ts_atol", 0.3), ("ts_alpha_radius", 0.2)):
         opts["transient_" + key] = value
     try:
         comm = MPI.COMM_WORLD
-        steady = summary(solve_steady(load_scene(None, overrides), comm))
-        scene = load_scene(None, overrides + ["transient.initial_state=dry", "transient.final_time=5 ms",
-                                              "transient.steady_tolerance=10 1/s"])
+        steady = summary(solve_steady(load_scene(path, overrides), comm))
+        scene = load_scene(path, overrides + ["transient.initial_state=dry", "transient.final_time=5 ms",
+                                              "transient.steady_tolerance=10 1/s",
+                                              "transient.speed_schedule=0 ms: 0, 1 ms: 1"])
         out = comm.bcast(str(tmp_path), root=0)
         figures = summary(solve_transient(scene, comm, out))
     finally:

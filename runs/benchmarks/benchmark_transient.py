@@ -4,9 +4,11 @@
     mpirun -n 2 ../../.venv/bin/python benchmark_transient.py [SCENE.toml] [--full]
         [--out DIR] [--set table.key=value ...] [PETSc options, -transient_...]
 
-The scene (default: the Ch. 4 default scene) is integrated from the dry contact at rest with the
-full speed at t = 0 to a steady state (``transient.initial_state = dry``, final time 5 ms, steady
-tolerance 10 1/s, loose step tolerances ``LOOSE``: the path, not its accuracy, is thrown away);
+The scene (default: the Ch. 4 default scene) is integrated from the dry contact at rest to a
+steady state (``transient.initial_state = dry``, the speed ramped from 0 to the scene's in 1 ms,
+``RAMP``; ``--set transient.speed_schedule=`` starts at full speed instead; final time 5 ms,
+steady tolerance 10 1/s, loose step tolerances ``LOOSE``: the path, not its accuracy, is thrown
+away);
 the steady SNES solve (speed continuation) of the same scene runs beside it, and the number of
 5 ns explicit steps (the source's scheme) the same simulated time would take is printed. Without
 ``--full`` the scene is narrowed to a 0.8 mm wide tape (T scaled to keep T' and BWP) on a coarse
@@ -24,8 +26,9 @@ from pathlib import Path
 SMALL = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
          "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
          "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+RAMP = "0 ms: 0, 1 ms: 1"  # the speed from 0 to the scene's in 1 ms (the cheapest start measured)
 TRANSIENT = ["transient.initial_state=dry", "transient.final_time=5 ms",
-             "transient.steady_tolerance=10 1/s"]
+             "transient.steady_tolerance=10 1/s", f"transient.speed_schedule={RAMP}"]
 LOOSE = {"transient_ts_rtol": 0.3, "transient_ts_atol": 0.3, "transient_ts_alpha_radius": 0.2}
 EXPLICIT_STEP = 5e-9  # [s], the source's explicit time step
 
