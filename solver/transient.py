@@ -67,6 +67,7 @@ TS_DEFAULTS = {
     "snes_max_it": 12,
 }
 STEADY_STEPS = 3  # consecutive steps below the steady tolerance
+RESTART_STEP = 1e-4  # first step after a restart, as a fraction of the checkpoint's step
 
 
 @dataclass
@@ -124,7 +125,7 @@ class TransientSolver:
         self.b = fem_petsc.create_vector(self.F)
         self.A = fem_petsc.create_matrix(self.J)
         self.X, self.V = self.b.duplicate(), self.b.duplicate()
-        self.t0, self.dt0 = 0.0, settings.dt_initial
+        self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
         self.ts = self._make_ts(problem.domain.comm)
         self._steady_count, self.rate = 0, np.inf
         self.dt_range = [np.inf, 0.0]
@@ -167,12 +168,18 @@ class TransientSolver:
     def set_state(self, u: np.ndarray | None = None, u_t: np.ndarray | None = None,
                   t: float = 0.0, dt: float | None = None) -> None:
         """Start from local arrays (owned + ghost values on W) of U and U_t at time t [s];
-        None: rest (w = 0, w_t = 0, p = pa)."""
+        None: rest (w = 0, w_t = 0, p = pa). ``dt`` (a restart's last step [s]): the run goes on
+        with it after a first step of RESTART_STEP dt (PETSc re-derives U_tt from two
+        backward-Euler half steps of the first step, an O(dt) error; a short one keeps the
+        restarted run second order); None: the first step is transient.dt_initial."""
         for f, values in ((self.problem.u, u), (self.u_t, u_t)):
             f.x.array[:] = 0.0 if values is None else values
             f.x.scatter_forward()
         self.problem.sync()
-        self.t0, self.dt0 = t, self.settings.dt_initial if dt is None else dt
+        s = self.settings
+        self.t0, self.dt0, self._resume_dt = t, s.dt_initial, None
+        if dt is not None:
+            self.dt0, self._resume_dt = max(RESTART_STEP * dt, s.dt_min), dt
 
     def _load(self, x, f: fem.Function) -> None:
         x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -210,6 +217,9 @@ class TransientSolver:
         t = ts.getTime()
         dt = t - ts.getPrevTime()
         self.dt_range = [min(self.dt_range[0], dt), max(self.dt_range[1], dt)]
+        if self._resume_dt is not None:
+            ts.setTimeStep(self._resume_dt)
+            self._resume_dt = None
         x, v = ts.getSolution2()
         self._publish(x, v, t)
         scale = x.norm(PETSc.NormType.NORM_INFINITY)

@@ -44,7 +44,7 @@ def run_span(span, steps_per_period, periods, prefix, observer=None, start=None,
     dt = period / steps_per_period * (1 + 1e-9)  # the last step is trimmed, none is added
     dt0 = dt if first is None else first * dt
     settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt0,
-                                   dt_min=dt0 / 10, dt_max=dt * 1.001)
+                                   dt_min=dt * 1e-6, dt_max=dt * 1.001)
     PETSc.Options()[prefix + "ts_adapt_type"] = "none"
     solver = TransientSolver(problem, settings, prefix=prefix, observer=observer)
     if first is not None:
@@ -130,9 +130,10 @@ def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
     diff = comm.allreduce(float(np.abs(problem.u.x.array - final).max()), op=MPI.MAX)
     scale = comm.allreduce(float(np.abs(final).max()), op=MPI.MAX)
     print(f"restart vs uninterrupted: max difference {diff / scale:.2e} of max |w|")
-    # PETSc re-derives U_tt at a restart by two backward-Euler half steps: the difference falls
-    # only at first order (7.6e-3 at 40 steps a period, 2.2e-3 at 160)
-    assert diff < 3e-3 * scale
+    # PETSc re-derives U_tt at a restart from two backward-Euler half steps of the first step:
+    # with the checkpoint's step that was a first-order error (2.2e-3 of max |w| here); the
+    # restart's first step of RESTART_STEP dt brings it to 2.5e-5
+    assert diff < 1e-4 * scale
 
 
 SMALL = ["--set", "tape.width=0.8 mm", "--set", "operation.tension=0.0441 N"]

@@ -91,7 +91,8 @@ def _run(args, comm) -> int:
         say(f"error: {err}", file=sys.stderr)
         return 3
     tr = figures["transient"]
-    say(f"scene: {args.scene or 'default'}{' (full)' if args.full else ' (narrow, coarse: SMALL)'}; "
+    say(f"scene: {args.scene or 'default'}{' (full)' if args.full else ' (narrow, coarse: SMALL)'}"
+        f"{''.join(f', {o}' for o in args.overrides)}; "
         f"mesh {figures['mesh']['cells']} cells, dofs {figures['mesh']['dofs']}, {comm.size} rank(s)")
     say(f"transient TS: {tr['reason_name']} at t = {tr['time_s']:.4g} s; {tr['steps']} steps, "
         f"{tr['rejected_steps']} rejected, {tr['newton_iterations']} Newton its, {wall:.1f} s; "
