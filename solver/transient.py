@@ -102,6 +102,15 @@ def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
     return float(np.interp(t, times, values))
 
 
+def set_next_step(ts: PETSc.TS, dt: float) -> None:
+    """Set the next step [s] from a post-step hook, clipped at the final time: PETSc 3.22 clips
+    the step to the final time before the hook runs (and stops with "bad hmax" on a step past
+    it), 3.18 after."""
+    remaining = ts.getMaxTime() - ts.getTime()
+    if remaining > 0:
+        ts.setTimeStep(min(dt, remaining))
+
+
 class TransientSolver:
     """TSALPHA2 on a TapeProblem. ``observer(solver, t)`` is called after every accepted step
     (and once at the start) on every rank; the state is then in ``problem.u`` (synced) and
@@ -218,7 +227,7 @@ class TransientSolver:
         dt = t - ts.getPrevTime()
         self.dt_range = [min(self.dt_range[0], dt), max(self.dt_range[1], dt)]
         if self._resume_dt is not None:
-            ts.setTimeStep(self._resume_dt)
+            set_next_step(ts, self._resume_dt)
             self._resume_dt = None
         x, v = ts.getSolution2()
         self._publish(x, v, t)

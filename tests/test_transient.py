@@ -11,7 +11,7 @@ from solver import metrics, moving_span
 from solver.mesh import build_domain, geometry_params
 from solver.problem import TapeProblem
 from solver.scene import load_scene
-from solver.transient import TransientSolver
+from solver.transient import TransientSolver, set_next_step
 from solver.transient_output import load_checkpoint, save_checkpoint
 
 SPEED = 30.0  # [m/s]: V^2 / c^2 = 0.16 with T' = 55 N/m, so the speed effect is 16 % of f_1
@@ -50,7 +50,7 @@ def run_span(span, steps_per_period, periods, prefix, observer=None, start=None,
     if first is not None:
         def post_step(ts):
             solver._post_step(ts)
-            ts.setTimeStep(dt)
+            set_next_step(ts, dt)
         solver.ts.setPostStep(post_step)
     x = problem.V.tabulate_dof_coordinates()[:, 0]
     if start is None:
