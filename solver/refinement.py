@@ -7,10 +7,20 @@ import math
 SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")  # [numerics], m
 
 
+def mesh_sizes(numerics) -> dict[str, float]:
+    """Every mesh size [m] of ``numerics`` (a Numerics): SIZES, and h_wrap_exit where it is set."""
+    keys = SIZES + (("h_wrap_exit",) if numerics.h_wrap_exit is not None else ())
+    return {k: getattr(numerics, k) for k in keys}
+
+
+def scaled_overrides(sizes: dict[str, float], factor: float) -> list[str]:
+    """``--set`` overrides putting every size of ``sizes`` (as from mesh_sizes) times ``factor``."""
+    return [f"numerics.{k}={v * factor!r}" for k, v in sizes.items()]
+
+
 def scaled_sizes(numerics, factor: float) -> list[str]:
     """``--set`` overrides putting every mesh size of ``numerics`` (a Numerics) times ``factor``."""
-    return [f"numerics.{k}={getattr(numerics, k) * factor!r}" for k in SIZES
-            + (("h_wrap_exit",) if numerics.h_wrap_exit is not None else ())]
+    return scaled_overrides(mesh_sizes(numerics), factor)
 
 
 def richardson(values, ratio: float) -> tuple[float, float]:

@@ -152,9 +152,7 @@ class TransientSolver:
         ts.setErrorIfStepFails(False)
         ts.setPostStep(self._post_step)
         ts.setFromOptions()
-        if self.problem.with_air and self.pressure_in_error:
-            pass
-        elif self.problem.with_air:
+        if self.problem.with_air and not self.pressure_in_error:
             ts.setTolerances(*self._structural_tolerances(ts))
         return ts
 

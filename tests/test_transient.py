@@ -11,7 +11,7 @@ from solver import metrics, moving_span
 from solver.mesh import build_domain, geometry_params
 from solver.problem import TapeProblem
 from solver.scene import load_scene
-from solver.transient import TransientSolver, set_next_step
+from solver.transient import TransientSolver
 from solver.transient_output import load_checkpoint, save_checkpoint
 
 SPEED = 30.0  # [m/s]: V^2 / c^2 = 0.16 with T' = 55 N/m, so the speed effect is 16 % of f_1
@@ -34,27 +34,21 @@ def span():
     return scene, problem, args
 
 
-def run_span(span, steps_per_period, periods, prefix, observer=None, start=None, first=None):
+def run_span(span, steps_per_period, periods, prefix, observer=None, start=None, short_first=False):
     """Fixed-step TSALPHA2 from mode 1 of the moving string (or from ``start`` = (u, u_t, t,
-    dt)); ``first``: the first step as a fraction of the others (PETSc derives U_tt(0) from two
-    backward-Euler half steps of the first step, an O(dt) error; a short first step removes it).
-    Returns the solver."""
+    dt)); ``short_first``: start the mode as a restart does, with a first step of RESTART_STEP
+    of the others (PETSc derives U_tt(0) from two backward-Euler half steps of the first step,
+    an O(dt) error; a short first step removes it). Returns the solver."""
     scene, problem, args = span
     period = 1 / moving_span.string_frequency(1, *args, SPEED)
     dt = period / steps_per_period * (1 + 1e-9)  # the last step is trimmed, none is added
-    dt0 = dt if first is None else first * dt
-    settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt0,
+    settings = dataclasses.replace(scene.transient, final_time=periods * period, dt_initial=dt,
                                    dt_min=dt * 1e-6, dt_max=dt * 1.001)
     PETSc.Options()[prefix + "ts_adapt_type"] = "none"
     solver = TransientSolver(problem, settings, prefix=prefix, observer=observer)
-    if first is not None:
-        def post_step(ts):
-            solver._post_step(ts)
-            set_next_step(ts, dt)
-        solver.ts.setPostStep(post_step)
     x = problem.V.tabulate_dof_coordinates()[:, 0]
     if start is None:
-        solver.set_state(*moving_span.string_mode(1, *args, SPEED, x))
+        solver.set_state(*moving_span.string_mode(1, *args, SPEED, x), dt=dt if short_first else None)
     elif start == "sine":  # smooth and compatible with w = w_xx = 0 at the supports
         solver.set_state(np.sin(np.pi * x / scene.tape.length))
     else:
@@ -90,8 +84,8 @@ def test_free_vibration_matches_moving_span_frequency(span):
     assert np.abs(w).max() == pytest.approx(1.0, rel=0.02)          # little numerical damping
 
 
-@pytest.mark.parametrize("radius, first", [(0.9, None), (0.5, 1e-4)])
-def test_time_step_refinement_is_second_order(span, radius, first):
+@pytest.mark.parametrize("radius, short_first", [(0.9, False), (0.5, True)])
+def test_time_step_refinement_is_second_order(span, radius, short_first):
     """Half a period from mode 1 of the moving string at V = 30 m/s with 20, 40, 80 steps a
     period against a reference of 640: the error falls by 4 per halving, at rho_inf = 0.9 and at
     the default 0.5. At 0.5 the first step is 1e-4 of the others: with a full first step the
@@ -104,7 +98,7 @@ def test_time_step_refinement_is_second_order(span, radius, first):
     for k, steps in enumerate((20, 40, 80, 640)):
         prefix = f"order{radius:g}_{k}_".replace(".", "")
         PETSc.Options()[prefix + "ts_alpha_radius"] = radius
-        run_span(span, steps, 0.5, prefix, first=first)
+        run_span(span, steps, 0.5, prefix, short_first=short_first)
         states.append(problem.u.x.array.copy())
     *runs, ref = states
     errors = [np.sqrt(comm.allreduce(float(np.sum((a - ref) ** 2)), op=MPI.SUM)) for a in runs]
@@ -171,15 +165,20 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
     assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
 
 
-NARROW = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=30 um",
-          "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
-          "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+def benchmark_transient():
+    """runs/benchmarks/benchmark_transient.py as a module (its SMALL scene and settings)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "runs" / "benchmarks" / "benchmark_transient.py"
+    spec = importlib.util.spec_from_file_location("benchmark_transient", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
 
 
 @pytest.mark.long
-@pytest.mark.parametrize("scene_file, overrides", [(None, NARROW),
-                                                   ("ch4_single_land_50_450.toml", [])])
-def test_run_to_steady_state_matches_the_steady_solve(tmp_path, scene_file, overrides):
+@pytest.mark.parametrize("scene_file, narrow", [(None, True), ("ch4_single_land_50_450.toml", False)])
+def test_run_to_steady_state_matches_the_steady_solve(tmp_path, scene_file, narrow):
     """From the dry contact at rest, the speed ramped from 0 to the scene's in 1 ms, to a steady
     state: traction ratio and flying height within 0.5 % of the SNES steady solution
     (continuation.solve), on the default scene narrowed to 0.8 mm on a coarse mesh and on the
@@ -188,21 +187,21 @@ def test_run_to_steady_state_matches_the_steady_solve(tmp_path, scene_file, over
     runs/recorded/benchmark_transient.txt."""
     from pathlib import Path
     from solver.pipeline import solve_steady, solve_transient, summary
+    bench = benchmark_transient()
     path = None if scene_file is None else Path(__file__).resolve().parents[1] / "runs" / scene_file
+    overrides = bench.SMALL if narrow else []
     opts = PETSc.Options()
-    for key, value in (("ts_rtol", 0.3), ("ts_atol", 0.3), ("ts_alpha_radius", 0.2)):
-        opts["transient_" + key] = value
+    for key, value in bench.LOOSE.items():
+        opts[key] = value
     try:
         comm = MPI.COMM_WORLD
         steady = summary(solve_steady(load_scene(path, overrides), comm))
-        scene = load_scene(path, overrides + ["transient.initial_state=dry", "transient.final_time=5 ms",
-                                              "transient.steady_tolerance=10 1/s",
-                                              "transient.speed_schedule=0 ms: 0, 1 ms: 1"])
+        scene = load_scene(path, overrides + bench.TRANSIENT)
         out = comm.bcast(str(tmp_path), root=0)
         figures = summary(solve_transient(scene, comm, out))
     finally:
-        for key in ("ts_rtol", "ts_atol", "ts_alpha_radius"):
-            opts.delValue("transient_" + key)
+        for key in bench.LOOSE:
+            opts.delValue(key)
     assert figures["transient"]["steady"]
     for key in ("traction_ratio", "flying_height_m"):
         assert figures[key] == pytest.approx(steady[key], rel=5e-3), key
@@ -212,12 +211,7 @@ def test_benchmark_transient_prints_both_solves(tmp_path, capsys):
     """runs/benchmarks/benchmark_transient.py on its narrow scene for 2 us: the steady solve,
     the transient line (steps, step range, difference to the steady figures), the explicit step
     count; the loose step tolerances it sets are removed afterwards."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "runs" / "benchmarks" / "benchmark_transient.py"
-    spec = importlib.util.spec_from_file_location("benchmark_transient", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = benchmark_transient()
     out = MPI.COMM_WORLD.bcast(str(tmp_path), root=0)
     assert bench.main(["--set", "transient.final_time=2 us", "--out", out]) == 0
     text = capsys.readouterr().out

@@ -42,9 +42,8 @@ BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
 
 
 def mesh(factor: float, base: dict) -> list[str]:
-    """Every mesh size of ``base`` times ``factor`` (h_wrap_exit too where the scene sets it)."""
-    return [f"numerics.{k}={base[k] * factor!r}" for k in (*SIZES, "h_wrap_exit")
-            if base.get(k) is not None]
+    """Every mesh size of ``base`` (refinement.mesh_sizes) times ``factor``."""
+    return refinement.scaled_overrides(base, factor)
 
 
 def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
@@ -232,7 +231,7 @@ def main() -> None:
     args = parser.parse_args()
     from solver.scene import load_scene
     base = load_scene(args.scene, args.overrides).numerics
-    base = {k: getattr(base, k) for k in (*SIZES, "h_wrap_exit")}
+    base = refinement.mesh_sizes(base)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     store = out / "work_precision.json"
