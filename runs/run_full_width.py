@@ -149,7 +149,8 @@ def report(figures: dict, out_dir: Path, say) -> None:
     cells = figures["mesh"].get("wrap_exit_cells")
     if cells is not None and cells < EXIT_CELLS:
         say(f"warning: the wrap exit (sqrt(2 R h) = {figures['mesh']['wrap_exit_length_m'] * 1e6:.0f} "
-            f"um) holds {cells:.1f} cells of numerics.h_wrap_exit, fewer than {EXIT_CELLS:g}: "
+            f"um) holds {cells:.1f} cells of {figures['mesh']['h_wrap_exit_m'] * 1e6:g} um (numerics."
+            f"h_wrap_exit), fewer than {EXIT_CELLS:g}: "
             f"its pressure spike is under-resolved; set numerics.h_wrap_exit <= "
             f"{figures['mesh']['wrap_exit_length_m'] / EXIT_CELLS * 1e6:.0f} um")
     say(f"wrote {out_dir / 'summary.json'}")

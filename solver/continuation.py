@@ -11,6 +11,7 @@ import time
 
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
+from solver.mesh import wrap_exit_size
 from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
@@ -122,10 +123,9 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
-        n = problem.scene.numerics
         raise SolverError(
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
-            f"the mesh along x there (numerics.h_wrap_exit = {(n.h_wrap_exit or n.h_wrap_line) * 1e6:g} "
+            f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "
             f"um now, numerics.h_wrap_line at the entry; try half of it), or lower the speed or "
             f"raise the tension.")

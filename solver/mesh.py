@@ -50,11 +50,28 @@ class Domain:
         return abs(J[0, 0]) + abs(J[0, 1]), abs(J[1, 0]) + abs(J[1, 1])
 
 
+TRANSIENT_EXIT_RATIO = 4.0  # h_wrap_line / h_wrap_exit of a transient run that leaves it unset
+
+
+def wrap_exit_size(scene: Scene) -> float:
+    """The cell size along x at the wrap exit line L2 [m]: ``numerics.h_wrap_exit`` where set;
+    otherwise ``h_wrap_line`` for a steady run and ``h_wrap_line / TRANSIENT_EXIT_RATIO`` for
+    ``analysis.kind = "transient"``. A transient start passes through the thin films of low
+    speed, whose exit length sqrt(2 R h) is a few cells of h_wrap_line (0.4 um, two 50 um cells
+    on the default scene: the TS steps fall to 4e-7 s there); the steady continuation steps over
+    them, and on its converged state the finer exit moves the figures by 0.05 % for +10 % time
+    (README, Transient runs; runs/recorded/benchmark_transient.txt)."""
+    n = scene.numerics
+    if n.h_wrap_exit is not None:
+        return n.h_wrap_exit
+    return n.h_wrap_line / (TRANSIENT_EXIT_RATIO if scene.analysis.kind == "transient" else 1.0)
+
+
 def geometry_params(scene: Scene):
     """The geometry parameters of a scene (full-width or single-land cell)."""
     t, r, n = scene.tape, scene.roller, scene.numerics
     sizes = dict(h_land_edge=n.h_land_edge, h_land=n.h_land, h_groove=n.h_groove,
-                 h_wrap_line=n.h_wrap_line, h_wrap_exit=n.h_wrap_exit, h_wrap=n.h_wrap,
+                 h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,
                  h_free=n.h_free, growth=n.growth)
     if scene.analysis.domain == "single-land":
         return SingleLandGeometry(length=t.length, land_width=r.land_width, groove_width=r.groove_width,

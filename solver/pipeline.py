@@ -13,7 +13,7 @@ from mpi4py import MPI
 
 from solver import compat, continuation, metrics
 from solver.analytic import dry_contact
-from solver.mesh import Domain, build_domain, geometry_params
+from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import SolveInfo, SteadySolver
 from solver.problem import TapeProblem
 from solver.scene import Scene
@@ -158,7 +158,7 @@ EXIT_CELLS = 3.5  # cells of numerics.h_wrap_exit per exit length below which ru
 
 def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     """The wrap exit's length sqrt(2 R h_f) [m] (where the roller falls away from the tape by
-    the flying height h_f) and how many cells of numerics.h_wrap_exit it holds. Below
+    the flying height h_f) and how many cells of the exit size (solver.mesh.wrap_exit_size) it holds. Below
     EXIT_CELLS the exit pressure spike is under-resolved: the flying-height sweep stalled with
     0.9-2.3 cells and two stress cases fell below vacuum with 3.0-3.4 (one of them, on dolfinx
     0.9, with 6.0 too; physical with 12.5 on both releases): runs/recorded/flying_height.txt,
@@ -166,10 +166,9 @@ def _exit_resolution(result: SteadyResult, h_f: float) -> dict:
     Empty without air."""
     if not result.problem.with_air or not h_f > 0:
         return {}
-    n = result.scene.numerics
+    size = wrap_exit_size(result.scene)
     length = float(np.sqrt(2 * result.scene.roller.radius * h_f))
-    return {"wrap_exit_length_m": length,
-            "wrap_exit_cells": length / (n.h_wrap_exit or n.h_wrap_line)}
+    return {"wrap_exit_length_m": length, "h_wrap_exit_m": size, "wrap_exit_cells": length / size}
 
 
 def _air_extremes(problem, bwp: float) -> dict:

@@ -217,7 +217,8 @@ class Numerics(_Params):
     h_wrap_line: float = _q(50e-6, "length", gt=0, doc="cell size along x at the wrap lines")
     h_wrap_exit: float | None = _q(None, "length", gt=0, optional=True,
                                    doc="cell size along x at the wrap exit line L2, where the air "
-                                   "pressure spikes; default h_wrap_line")
+                                   "pressure spikes; default h_wrap_line, a quarter of it for "
+                                   "analysis.kind = 'transient' (solver.mesh.wrap_exit_size)")
     h_wrap: float = _q(400e-6, "length", gt=0, doc="largest cell along x inside the wrap")
     h_free: float = _q(400e-6, "length", gt=0, doc="largest cell along x outside the wrap")
     growth: float = _q(1.3, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")

@@ -8,7 +8,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from solver import metrics, moving_span
-from solver.mesh import build_domain, geometry_params
+from solver.mesh import TRANSIENT_EXIT_RATIO, build_domain, geometry_params, wrap_exit_size
 from solver.problem import TapeProblem
 from solver.scene import load_scene
 from solver.transient import TransientSolver
@@ -19,6 +19,20 @@ FREE_SPAN = ["roller.grooved=false", "tape.width=1 mm", "operation.tension=0.055
              "analysis.hoop_stiffness=false", f"operation.tape_speed={SPEED}",
              "numerics.h_land_edge=250 um", "numerics.h_land=500 um", "numerics.h_wrap_line=300 um",
              "numerics.h_wrap=400 um", "numerics.h_free=400 um", "transient.steady_tolerance=0"]
+
+
+@pytest.mark.parametrize("kind, exit_set, expected", [
+    ("steady", None, 50e-6), ("transient", None, 50e-6 / TRANSIENT_EXIT_RATIO),
+    ("steady", "20 um", 20e-6), ("transient", "20 um", 20e-6)])
+def test_wrap_exit_size_refined_for_a_transient_run(kind, exit_set, expected):
+    """The exit line L2 gets h_wrap_line in a steady run, h_wrap_line / 4 in a transient one
+    (which passes through the thin films of low speed), numerics.h_wrap_exit where it is set;
+    the geometry is built with it."""
+    overrides = [f"analysis.kind={kind}"] + ([f"numerics.h_wrap_exit={exit_set}"] if exit_set else [])
+    scene = load_scene(None, overrides)
+    assert scene.numerics.h_wrap_line == pytest.approx(50e-6)
+    assert wrap_exit_size(scene) == pytest.approx(expected)
+    assert geometry_params(scene).h_wrap_exit == pytest.approx(expected)
 
 
 @pytest.fixture(scope="module")
@@ -195,8 +209,8 @@ def test_run_to_steady_state_matches_the_steady_solve(tmp_path, scene_file, narr
         opts[key] = value
     try:
         comm = MPI.COMM_WORLD
-        steady = summary(solve_steady(load_scene(path, overrides), comm))
         scene = load_scene(path, overrides + bench.TRANSIENT)
+        steady = summary(solve_steady(scene, comm))  # the same mesh (solver.mesh.wrap_exit_size)
         out = comm.bcast(str(tmp_path), root=0)
         figures = summary(solve_transient(scene, comm, out))
     finally:

@@ -27,7 +27,7 @@ SMALL = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edg
          "numerics.h_land=75 um", "numerics.h_groove=200 um", "numerics.h_wrap_line=150 um",
          "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 RAMP = "0 ms: 0, 1 ms: 1"  # the speed from 0 to the scene's in 1 ms (the cheapest start measured)
-TRANSIENT = ["transient.initial_state=dry", "transient.final_time=5 ms",
+TRANSIENT = ["analysis.kind=transient", "transient.initial_state=dry", "transient.final_time=5 ms",
              "transient.steady_tolerance=10 1/s", f"transient.speed_schedule={RAMP}"]
 LOOSE = {"transient_ts_rtol": 0.3, "transient_ts_atol": 0.3, "transient_ts_alpha_radius": 0.2}
 EXPLICIT_STEP = 5e-9  # [s], the source's explicit time step
