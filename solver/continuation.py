@@ -1,4 +1,5 @@
-"""Continuation paths to the steady state: contact stiffness (rigid model), then speed.
+"""Continuation paths to the steady state: contact stiffness (rigid model), then speed, then
+(soft asperities) the contact compliance at full speed.
 
 Every step warm-starts from the last converged state. The speed grows geometrically (the film
 thickness grows like U^(2/3), so equal ratios are equally hard); a failed step is undone and
@@ -19,6 +20,13 @@ MIN_SPEED = 1e-5         # give up below this fraction
 STEP_MAX_IT = 15         # Newton iterations per continuation step before it is retried
 MAX_RATIO = 16.0         # largest speed ratio between continuation steps
 STEP_RTOL = 1e-5         # intermediate states are only starting points: solve them loosely
+# Asperity compliance P0 [Pa] of the dry and speed paths when the scene's is softer: with soft
+# asperities the speed path fails (1e3 Pa at 0.2 of 6 m/s, DIVERGED_MAX_IT, with the wrap exit
+# at 50 or 12.5 um) or crawls (100 Pa: no end after 52 minutes), while from the converged state
+# at 1e5 Pa and full speed P0 comes down to 100 Pa in 3 steps of 3-4 Newton iterations each
+# (runs/recorded/stress_test_part3.txt).
+STIFF_COMPLIANCE = 1e5
+COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
 
 
 def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
@@ -36,11 +44,26 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
         raise ValueError(f"start_fraction = {start_fraction:g}: must be in [0, 1], and 0 without air")
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
     steps, rejected = [], []
-    if start_fraction == 0.0:
-        problem.set_speed(0.0)
-        steps = _dry(problem, solver, n, final=not problem.with_air)
+    soft = (problem.with_air and not problem.rigid and start_fraction == 0.0
+            and scene.contact.compliance < STIFF_COMPLIANCE)
+    if soft:
+        problem.set_compliance(STIFF_COMPLIANCE)
+    try:
+        if start_fraction == 0.0:
+            problem.set_speed(0.0)
+            steps = _dry(problem, solver, n, final=not problem.with_air)
+        if problem.with_air:
+            steps += _speed(problem, solver, scene, start_fraction, rejected, final=not soft)
+    except SolverError as err:
+        if soft:
+            raise SolverError(f"at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
+                              f"contact.compliance = {scene.contact.compliance:g} Pa): {err}") from None
+        raise
+    finally:
+        problem.set_compliance(scene.contact.compliance)
+    if soft:
+        steps += _compliance(problem, solver, scene, rejected)
     if problem.with_air:
-        steps += _speed(problem, solver, scene, start_fraction, rejected)
         check_pressure(problem)
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
@@ -66,13 +89,15 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
     return steps
 
 
-def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = None) -> list[SolveInfo]:
+def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = None,
+           final: bool = True) -> list[SolveInfo]:
     """Geometric ramp of the speed: fractions FIRST_SPEED, then up to MAX_RATIO times the last
     converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
     try goes straight to 1 when within MAX_RATIO); a failed step is undone and
     retried with the square root of the ratio (or, before the first success from rest, with a
     quarter of the fraction). The failed tries are appended to ``rejected`` (their Newton and
-    linear iterations and wall time: work done, though undone)."""
+    linear iterations and wall time: work done, though undone). ``final`` False: the state at
+    full speed is a starting point too (solved to STEP_RTOL)."""
     rejected = [] if rejected is None else rejected
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
@@ -84,14 +109,11 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
-                                      max_it=STEP_MAX_IT, rtol=None if target >= 1.0 else STEP_RTOL))
+                                      max_it=STEP_MAX_IT,
+                                      rtol=None if target >= 1.0 and final else STEP_RTOL))
         except SolverError as err:
-            snes = solver.snes
-            rejected.append(SolveInfo(False, snes.getConvergedReason(), "rejected continuation step",
-                                      snes.getIterationNumber(), snes.getLinearSolveIterations(),
-                                      time.perf_counter() - start_try))
-            state.copy(compat.petsc_vec(problem.u))
-            problem.u.x.scatter_forward()
+            rejected.append(_rejected(solver, start_try))
+            _restore(problem, state)
             if done == 0.0:
                 target /= 4
             else:
@@ -109,6 +131,55 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         target = min(1.0, done * ratio)
     problem.sync()
     return steps
+
+
+def _compliance(problem, solver, scene, rejected: list) -> list[SolveInfo]:
+    """At full speed, P0 from STIFF_COMPLIANCE down to the scene's, geometrically: steps of up to
+    COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio."""
+    goal, steps = scene.contact.compliance, []
+    try:
+        _compliance_steps(problem, solver, goal, rejected, steps)
+    finally:
+        problem.set_compliance(goal)  # also after a failure: the problem stays the scene's
+    problem.sync()
+    return steps
+
+
+def _compliance_steps(problem, solver, goal: float, rejected: list, steps: list) -> None:
+    state = compat.petsc_vec(problem.u).copy()
+    done, ratio = STIFF_COMPLIANCE, COMPLIANCE_RATIO
+    while done > goal:
+        target = max(goal, done / ratio)
+        problem.set_compliance(target)
+        start_try = time.perf_counter()
+        try:
+            steps.append(solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
+                                      rtol=None if target <= goal else STEP_RTOL))
+        except SolverError as err:
+            rejected.append(_rejected(solver, start_try))
+            _restore(problem, state)
+            ratio = ratio**0.5
+            if ratio < 1.01:
+                raise SolverError(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
+                                  f"Pa of {goal:.4g} Pa: {err}") from None
+            continue
+        compat.petsc_vec(problem.u).copy(state)
+        done = target
+        ratio = min(ratio**1.5, COMPLIANCE_RATIO)
+
+
+def _rejected(solver, start_try: float) -> SolveInfo:
+    """A failed continuation try: its reason, iterations and wall time (work done, though undone)."""
+    snes = solver.snes
+    return SolveInfo(False, snes.getConvergedReason(), "rejected continuation step",
+                     snes.getIterationNumber(), snes.getLinearSolveIterations(),
+                     time.perf_counter() - start_try)
+
+
+def _restore(problem, state) -> None:
+    """Put the last converged ``state`` back into the problem's unknown."""
+    state.copy(compat.petsc_vec(problem.u))
+    problem.u.x.scatter_forward()
 
 
 def check_pressure(problem) -> None:

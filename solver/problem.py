@@ -139,6 +139,11 @@ class TapeProblem:
         self.c["tension_eff"].value = (self.c["tension_factor"].value * s.tension_per_width
                                        - s.tape.mass_per_area * vt**2)
 
+    def set_compliance(self, compliance: float) -> None:
+        """Run with the asperity compliance P0 = ``compliance`` [Pa] (a continuation step);
+        ``initial_guess`` keeps the scene's."""
+        self.c["P0"].value = compliance
+
     def set_tension(self, fraction: float) -> None:
         """Run at ``fraction`` of the scene's tension (belt-wrap load and T'; a transient
         schedule). The pressure unit BWP of p_hat and the residual scaling stay the scene's."""

@@ -70,3 +70,45 @@ def test_once_converged_below_vacuum_now_refused_and_resolved_by_the_exit_mesh()
     assert figures["converged"] and figures["air_pressure_min_Pa"] > 0.5 * 101.3e3
     assert figures["mesh"]["wrap_exit_cells"] > 10
     assert figures["traction_ratio"] == pytest.approx(0.2417, rel=2e-3)
+
+
+@pytest.mark.slow
+def test_soft_asperities_converge_through_the_compliance_continuation(monkeypatch):
+    """Regression: P0 = 100 Pa (the tables' value) at 6 m/s ran over an hour in the speed
+    continuation without an end, and 1e3 Pa failed at 0.2 of the speed. The speed path now runs
+    at solver.continuation.STIFF_COMPLIANCE and P0 comes down at full speed. At 1e4 Pa, where
+    the plain speed path also converges, both paths reach the same state (to the solver
+    tolerance), and P0 is the scene's again afterwards."""
+    from solver import continuation
+    soft = ["contact.compliance=100 Pa"]
+    scene, figures = _solve(soft)
+    assert figures["converged"] and figures["solver"]["continuation_steps"] >= 3
+    assert figures["force_balance_residual"] < 1e-6 and figures["air_pressure_min_Pa"] > 0
+    assert 0.3e-6 < figures["flying_height_m"] < 10e-6
+    assert 0.0 < figures["traction_ratio"] < 1e-3  # soft asperities carry little at speed
+    _, via_compliance = _solve(["contact.compliance=1e4 Pa"])
+    monkeypatch.setattr(continuation, "STIFF_COMPLIANCE", 1e4)  # the plain speed path
+    _, direct = _solve(["contact.compliance=1e4 Pa"])
+    for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m"):
+        assert via_compliance[key] == pytest.approx(direct[key], rel=1e-5, abs=1e-12), key
+
+
+def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypatch):
+    """A compliance step that cannot converge: SolverError naming the P0 reached, and the
+    problem's P0 back at the scene's value."""
+    from solver import continuation
+    from solver.mesh import build_domain
+    from solver.nonlinear import SolverError
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE,
+                                                "contact.compliance=100 Pa", "operation.tape_speed=1 m/s"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+
+    def failing(problem, solver, goal, rejected, steps):
+        problem.set_compliance(3e3)
+        raise SolverError("compliance continuation at full speed stopped at P0 = 3e+03 Pa")
+    monkeypatch.setattr(continuation, "_compliance_steps", failing)
+    with pytest.raises(SolverError, match=r"stopped at P0 = 3e\+03 Pa"):
+        continuation.solve(problem, scene)
+    assert problem.c["P0"].value == pytest.approx(100.0)
