@@ -53,16 +53,13 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
             problem.set_speed(0.0)
             steps = _dry(problem, solver, n, final=not problem.with_air)
         if problem.with_air:
-            steps += _speed(problem, solver, scene, start_fraction, rejected, final=not soft)
-    except SolverError as err:
+            at = (f" at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
+                  f"contact.compliance = {scene.contact.compliance:g} Pa)") if soft else ""
+            steps += _speed(problem, solver, scene, start_fraction, rejected, final=not soft, at=at)
         if soft:
-            raise SolverError(f"at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
-                              f"contact.compliance = {scene.contact.compliance:g} Pa): {err}") from None
-        raise
+            steps += _compliance(problem, solver, scene.contact.compliance, rejected)
     finally:
-        problem.set_compliance(scene.contact.compliance)
-    if soft:
-        steps += _compliance(problem, solver, scene, rejected)
+        problem.set_compliance(scene.contact.compliance)  # also after a failure
     if problem.with_air:
         check_pressure(problem)
     last, tried = steps[-1], steps + rejected
@@ -90,14 +87,15 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
 
 
 def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = None,
-           final: bool = True) -> list[SolveInfo]:
+           final: bool = True, at: str = "") -> list[SolveInfo]:
     """Geometric ramp of the speed: fractions FIRST_SPEED, then up to MAX_RATIO times the last
     converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
     try goes straight to 1 when within MAX_RATIO); a failed step is undone and
     retried with the square root of the ratio (or, before the first success from rest, with a
     quarter of the fraction). The failed tries are appended to ``rejected`` (their Newton and
     linear iterations and wall time: work done, though undone). ``final`` False: the state at
-    full speed is a starting point too (solved to STEP_RTOL)."""
+    full speed is a starting point too (solved to STEP_RTOL); ``at`` is added to the message of
+    a stall (under which other settings the path ran)."""
     rejected = [] if rejected is None else rejected
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
@@ -120,7 +118,7 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                 ratio = ratio**0.5
                 target = min(1.0, done * ratio)
             if target < MIN_SPEED or ratio < 1.01:
-                raise SolverError(f"speed continuation stopped at Vt + Vr = {done * speed:.4g} "
+                raise SolverError(f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} "
                                   f"m/s of {speed:.4g} m/s: {err}") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
@@ -133,21 +131,11 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     return steps
 
 
-def _compliance(problem, solver, scene, rejected: list) -> list[SolveInfo]:
-    """At full speed, P0 from STIFF_COMPLIANCE down to the scene's, geometrically: steps of up to
-    COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio."""
-    goal, steps = scene.contact.compliance, []
-    try:
-        _compliance_steps(problem, solver, goal, rejected, steps)
-    finally:
-        problem.set_compliance(goal)  # also after a failure: the problem stays the scene's
-    problem.sync()
-    return steps
-
-
-def _compliance_steps(problem, solver, goal: float, rejected: list, steps: list) -> None:
+def _compliance(problem, solver, goal: float, rejected: list) -> list[SolveInfo]:
+    """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
+    to COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio."""
     state = compat.petsc_vec(problem.u).copy()
-    done, ratio = STIFF_COMPLIANCE, COMPLIANCE_RATIO
+    done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     while done > goal:
         target = max(goal, done / ratio)
         problem.set_compliance(target)
@@ -166,6 +154,8 @@ def _compliance_steps(problem, solver, goal: float, rejected: list, steps: list)
         compat.petsc_vec(problem.u).copy(state)
         done = target
         ratio = min(ratio**1.5, COMPLIANCE_RATIO)
+    problem.sync()
+    return steps
 
 
 def _rejected(solver, start_try: float) -> SolveInfo:

@@ -105,10 +105,10 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
 
-    def failing(problem, solver, goal, rejected, steps):
+    def failing(problem, solver, goal, rejected):
         problem.set_compliance(3e3)
         raise SolverError("compliance continuation at full speed stopped at P0 = 3e+03 Pa")
-    monkeypatch.setattr(continuation, "_compliance_steps", failing)
+    monkeypatch.setattr(continuation, "_compliance", failing)
     with pytest.raises(SolverError, match=r"stopped at P0 = 3e\+03 Pa"):
         continuation.solve(problem, scene)
     assert problem.c["P0"].value == pytest.approx(100.0)
