@@ -90,9 +90,9 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
            final: bool = True, at: str = "") -> list[SolveInfo]:
     """Geometric ramp of the speed: fractions FIRST_SPEED, then up to MAX_RATIO times the last
     converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
-    try goes straight to 1 when within MAX_RATIO); a failed step is undone and
-    retried with the square root of the ratio (or, before the first success from rest, with a
-    quarter of the fraction). The failed tries are appended to ``rejected`` (their Newton and
+    try goes straight to 1 when within MAX_RATIO); a failed step is undone and retried with the
+    square root of the ratio it tried (or, before the first success from rest, with a quarter of
+    the fraction). The failed tries are appended to ``rejected`` (their Newton and
     linear iterations and wall time: work done, though undone). ``final`` False: the state at
     full speed is a starting point too (solved to STEP_RTOL); ``at`` is added to the message of
     a stall (under which other settings the path ran)."""
@@ -107,15 +107,15 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
-                                      max_it=STEP_MAX_IT,
+                                      max_it=STEP_MAX_IT, stall=True,
                                       rtol=None if target >= 1.0 and final else STEP_RTOL))
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)
             if done == 0.0:
                 target /= 4
-            else:
-                ratio = ratio**0.5
+            else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
+                ratio = (target / done) ** 0.5
                 target = min(1.0, done * ratio)
             if target < MIN_SPEED or ratio < 1.01:
                 raise SolverError(f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} "
@@ -133,7 +133,8 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
 
 def _compliance(problem, solver, goal: float, rejected: list) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
-    to COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio."""
+    to COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio it
+    tried."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     while done > goal:
@@ -142,11 +143,11 @@ def _compliance(problem, solver, goal: float, rejected: list) -> list[SolveInfo]
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
-                                      rtol=None if target <= goal else STEP_RTOL))
+                                      stall=True, rtol=None if target <= goal else STEP_RTOL))
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)
-            ratio = ratio**0.5
+            ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
                 raise SolverError(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
                                   f"Pa of {goal:.4g} Pa: {err}") from None

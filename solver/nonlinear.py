@@ -37,6 +37,16 @@ VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("
 VI_PREFIX = "rigid_"
 
 
+# A continuation step whose residual norm fell by less than STALL_FACTOR over STALL_WINDOW Newton
+# iterations is stopped (SNES reason DIVERGED_DTOL) and retried closer: such a step creeps under
+# a line search that cuts the step to a few percent (seen at the wrap entry's land corners with
+# 5 um edges, 3.45e-5 -> 3.45e-5 over ten iterations) and the rest of its STEP_MAX_IT
+# iterations would be lost anyway.
+STALL_WINDOW = 3
+STALL_FACTOR = 0.5
+STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
+
+
 class SolverError(RuntimeError):
     """A nonlinear solve that did not converge (the message says why and what to try)."""
 
@@ -88,6 +98,10 @@ class SteadySolver:
             snes.setVariableBounds(*problem.bounds(self.x))
         snes.setFromOptions()
         self.snes = snes
+        self._history: list[float] = []
+        self._stall = False
+        if not vi:
+            snes.setConvergenceTest(self._converged)
 
     def _update(self, x):
         u = compat.petsc_vec(self.problem.u)
@@ -105,6 +119,31 @@ class SteadySolver:
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, p.bcs, x, -1.0)
 
+    def _converged(self, snes, it, norms):
+        """SNES's default test (relative and absolute residual, step, iteration limit; not its
+        divergence tolerance, which the backtracking line search never comes near) plus, on a
+        continuation step (``stall``), the stall test of STALL_WINDOW and STALL_FACTOR."""
+        xnorm, ynorm, fnorm = norms
+        rtol, atol, stol, max_it = snes.getTolerances()
+        reasons = PETSc.SNES.ConvergedReason
+        if it == 0:
+            self._history = []
+        self._history.append(fnorm)
+        if fnorm != fnorm:
+            return reasons.DIVERGED_FNORM_NAN
+        if fnorm <= atol:
+            return reasons.CONVERGED_FNORM_ABS
+        if it > 0 and fnorm <= rtol * self._history[0]:
+            return reasons.CONVERGED_FNORM_RELATIVE
+        if it > 0 and ynorm <= stol * xnorm:
+            return reasons.CONVERGED_SNORM_RELATIVE
+        if it >= max_it:
+            return reasons.DIVERGED_MAX_IT
+        if (self._stall and it >= STALL_WINDOW
+                and fnorm > STALL_FACTOR * self._history[it - STALL_WINDOW]):
+            return STALLED
+        return reasons.ITERATING
+
     def _J(self, snes, x, A, P):
         self._update(x)
         A.zeroEntries()
@@ -112,16 +151,19 @@ class SteadySolver:
         A.assemble()
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
-              max_it: int | None = None) -> SolveInfo:
+              max_it: int | None = None, stall: bool = False) -> SolveInfo:
         """Solve from the problem's current state; raise SolverError if SNES fails.
 
-        ``rtol`` and ``max_it`` change the tolerances for this solve only (continuation steps)."""
+        ``rtol`` and ``max_it`` change the tolerances for this solve only; ``stall`` stops it
+        early when the residual stalls (continuation steps, which are retried closer)."""
         saved = self.snes.getTolerances()
         self.snes.setTolerances(rtol=rtol or saved[0], max_it=max_it or saved[3])
+        self._stall = stall
         try:
             return self._solve(what)
         finally:
             self.snes.setTolerances(*saved)
+            self._stall = False
 
     def _solve(self, what: str) -> SolveInfo:
         compat.petsc_vec(self.problem.u).copy(self.x)
@@ -133,6 +175,13 @@ class SteadySolver:
         reason = self.snes.getConvergedReason()
         info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
                          self.snes.getLinearSolveIterations(), wall)
+        if reason == STALLED and self._stall:
+            h = self._history
+            raise SolverError(
+                f"{what} stalled: the residual norm went {h[-1 - STALL_WINDOW]:.3g} -> {h[-1]:.3g} "
+                f"over the last {STALL_WINDOW} of {info.newton_iterations} Newton iterations (less "
+                f"than a factor {1 / STALL_FACTOR:g}). Try -{self.prefix}snes_monitor to watch it, "
+                f"or a finer mesh at the land edges (numerics.h_land_edge) and the wrap lines.")
         if not info.converged:
             raise SolverError(
                 f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "

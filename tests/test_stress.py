@@ -54,22 +54,23 @@ def test_envelope_corner_converges(overrides):
 
 
 @pytest.mark.slow
-def test_once_converged_below_vacuum_now_refused_and_resolved_by_the_exit_mesh():
+def test_once_converged_below_vacuum_now_reaches_the_physical_state():
     """Regression: the base cell at 2 m/s on the default mesh "converged" (recorded as such,
     traction 0.2422) to a state with p = -5e5 Pa at the land edge of the wrap exit (3.0 cells of
-    h_wrap_line per exit length); it is now refused with the vacuum message, and with the exit
-    line at 12 um it converges to a physical state (p_min 92 kPa, traction 0.2417) on both
-    releases (at 25 um dolfinx 0.5.2 finds it too, dolfinx 0.9 a state below vacuum again)."""
-    from solver.nonlinear import SolverError
+    h_wrap_line per exit length); that state was then refused with the vacuum message
+    (test_air covers the refusal). Since the continuation stops stalled steps early and no
+    longer retries a capped target, the same mesh reaches the physical state on both releases
+    (p_min 91 kPa, traction 0.24169), the one the exit line at 12 um gives (0.24173)."""
     speed = ["operation.tape_speed=2 m/s"]
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed])
-    with pytest.raises(SolverError, match=r"Pa <= 0 at .* at the wrap exit"):
-        solve_steady(scene, MPI.COMM_WORLD)
+    coarse = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed]),
+                                  MPI.COMM_WORLD))
     fine = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *speed, "numerics.h_wrap_exit=12 um"])
     figures = summary(solve_steady(fine, MPI.COMM_WORLD))
-    assert figures["converged"] and figures["air_pressure_min_Pa"] > 0.5 * 101.3e3
+    for f in (coarse, figures):
+        assert f["converged"] and f["air_pressure_min_Pa"] > 0.5 * 101.3e3
     assert figures["mesh"]["wrap_exit_cells"] > 10
     assert figures["traction_ratio"] == pytest.approx(0.2417, rel=2e-3)
+    assert coarse["traction_ratio"] == pytest.approx(figures["traction_ratio"], rel=1e-3)
 
 
 @pytest.mark.slow
@@ -112,3 +113,84 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     with pytest.raises(SolverError, match=r"stopped at P0 = 3e\+03 Pa"):
         continuation.solve(problem, scene)
     assert problem.c["P0"].value == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize("stall", [True, False], ids=["stall test on", "stall test off"])
+def test_stall_test_stops_a_creeping_newton_step(stall):
+    """A Newton iteration made to creep (the full step damped to 5 %: ||F|| falls about 5 % per
+    iteration, like the line search's cut steps at the wrap entry with 5 um land edges): with the
+    stall test (continuation steps) it stops after STALL_WINDOW iterations with the stall message;
+    without it, it runs to the iteration limit."""
+    from petsc4py import PETSc
+
+    from solver.mesh import build_domain
+    from solver.nonlinear import STALL_WINDOW, SolverError, SteadySolver
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    problem.set_speed(0.5)
+    prefix = "stalltest_"
+    opts = PETSc.Options()
+    opts[prefix + "snes_linesearch_type"] = "basic"
+    opts[prefix + "snes_linesearch_damping"] = 0.05
+    try:
+        solver = SteadySolver(problem, rtol=1e-9, max_it=8, prefix=prefix)
+    finally:
+        for key in ("snes_linesearch_type", "snes_linesearch_damping"):
+            opts.delValue(prefix + key)
+    message = "stalled" if stall else "DIVERGED_MAX_IT"
+    with pytest.raises(SolverError, match=message):
+        solver.solve("a creeping step", stall=stall)
+    assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
+
+
+class _ReachSolver:
+    """A stand-in for SteadySolver on the speed path: a step converges when it raises the
+    speed fraction by at most ``reach`` times the last converged one and, to the full speed,
+    only from ``last`` or closer; it fails otherwise."""
+
+    def __init__(self, problem, reach, last):
+        self.problem, self.reach, self.last = problem, reach, last
+        self.done, self.tried = 0.0, []
+        self.snes = self  # _rejected reads the iteration counts from here
+
+    def getConvergedReason(self):
+        return -5
+
+    def getIterationNumber(self):
+        return 3
+
+    def getLinearSolveIterations(self):
+        return 3
+
+    def solve(self, what, **_):
+        from solver.nonlinear import SolveInfo, SolverError
+        fraction = self.problem.c["Vt"].value / self.problem.scene.operation.tape_speed
+        ok = fraction <= self.reach * self.done and (fraction < 1.0 or self.done >= self.last)
+        self.tried.append((round(fraction, 12), ok))
+        if not ok:
+            raise SolverError(f"{what}: too far")
+        self.done = fraction
+        return SolveInfo(True, 2, "CONVERGED_FNORM_RELATIVE", 3, 3, 0.0)
+
+
+def test_speed_path_never_retries_the_same_capped_target():
+    """Regression: a failed step whose target had been capped at the full speed was retried
+    with the square root of the *uncapped* ratio, so the same full-speed target came back
+    (three identical failed tries on the default scene with 5 um land edges, and in this model
+    of it: 1, 1, 1 from 0.71). The retry now shrinks the ratio it tried: no failed try is
+    repeated from the same state, and the path reaches the full speed."""
+    from solver import continuation
+    from solver.mesh import build_domain
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver, rejected = _ReachSolver(problem, reach=16.0, last=0.9), []
+    solver.done = 1 / 16  # the converged state the warm start begins from
+    continuation._speed(problem, solver, scene, start=1 / 16, rejected=rejected)
+    tried = solver.tried
+    assert tried[-1] == (1.0, True)
+    assert len(rejected) == sum(not ok for _, ok in tried)
+    assert not any(a == b and not a[1] for a, b in zip(tried, tried[1:]))

@@ -20,8 +20,8 @@ parameters, converged or failed (PETSc's reason, the solver's message), Newton i
 continuation steps, wall time, force-balance residual, traction ratio, flying height and the
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
-runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun and
-_part3 (.txt, .csv).
+runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
+_part3 and _part4 (.txt, .csv).
 """
 from __future__ import annotations
 
