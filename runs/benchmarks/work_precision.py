@@ -64,6 +64,11 @@ def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
         ("h_wrap_line x2", [f"numerics.h_wrap_line={2 * n['h_wrap_line']!r}"], []),
         *((f"{k} x0.5", [f"numerics.{k}={0.5 * n[k]!r}"], [])
           for k in ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap")),
+        # the edge-refined family: the land edges halved, with the wrap lines along x halved or
+        # quartered (h_land_edge x0.5 alone stalls at 0.83 of the speed: docs/performance.md)
+        *((f"h_land_edge x0.5, h_wrap_line x{f:g}", [f"numerics.h_land_edge={0.5 * n['h_land_edge']!r}",
+                                                     f"numerics.h_wrap_line={f * n['h_wrap_line']!r}"], [])
+          for f in (0.5, 0.25)),
         ("pressure Q1", ["numerics.pressure_degree=1"], []),
         ("no tape inertia", ["tape.density=1e-6 kg/m^3"], []),
         ("deflection Q3, mesh x2", ["numerics.degree=3", *mesh(2.0, n)], []),
