@@ -87,7 +87,8 @@ class SteadySolver:
         defaults = dict(VI_DEFAULTS if vi else NEWTON_DEFAULTS, snes_rtol=rtol, snes_max_it=max_it)
         set_default_options(prefix, defaults)
         self.b = fem_petsc.create_vector(problem.residual)
-        self.A = fem_petsc.create_matrix(problem.jacobian)
+        self.A, self.B = self._matrices(problem)
+        self._bending_key = None
         self.x = self.b.duplicate()
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
@@ -115,7 +116,8 @@ class SteadySolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, p.residual)
-        fem_petsc.apply_lifting(b, [p.jacobian], [p.bcs], [x], -1.0)
+        for a in (p.jacobian_state, p.jacobian_bending):
+            fem_petsc.apply_lifting(b, [a], [p.bcs], [x], -1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, p.bcs, x, -1.0)
 
@@ -147,8 +149,32 @@ class SteadySolver:
     def _J(self, snes, x, A, P):
         self._update(x)
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.problem.jacobian, self.problem.bcs)
+        fem_petsc.assemble_matrix(A, self.problem.jacobian_state, self.problem.bcs)
         A.assemble()
+        A.axpy(1.0, self._bending_matrix(), structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+
+    @staticmethod
+    def _matrices(problem):
+        """The Jacobian matrix and the bending matrix, with one nonzero structure: the union of
+        both parts' entries (PETSc keeps only the entries assembled once, and SAME_NONZERO_PATTERN
+        in the sum needs identical structures)."""
+        A = fem_petsc.create_matrix(problem.jacobian_bending)  # cells and interior facets of W
+        for a in (problem.jacobian_bending, problem.jacobian_state):
+            fem_petsc.assemble_matrix(A, a, problem.bcs)
+        A.assemble()
+        return A, A.duplicate()
+
+    def _bending_matrix(self):
+        """The bending Jacobian (zero diagonal on the Dirichlet rows), assembled again only when
+        its constants changed (a retarget)."""
+        key = self.problem.bending_constants()
+        if key != self._bending_key:
+            self.B.zeroEntries()
+            fem_petsc.assemble_matrix(self.B, self.problem.jacobian_bending, self.problem.bcs,
+                                      diagonal=0.0)
+            self.B.assemble()
+            self._bending_key = key
+        return self.B
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
               max_it: int | None = None, stall: bool = False) -> SolveInfo:

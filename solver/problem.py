@@ -32,6 +32,45 @@ from solver.shell import bending_form, inertia_form, membrane_form
 LENGTH_SCALE = 1e-6  # [m]: w_hat = w / LENGTH_SCALE
 
 
+def _quadrature_degrees(form) -> dict:
+    """{(integral type, subdomain id): quadrature degree} that FFCx gives the integrals of
+    ``form`` which do not set one (UFL's estimate over the whole group of terms)."""
+    from ufl.algorithms import compute_form_data
+    data = compute_form_data(form, do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
+                             do_apply_geometry_lowering=True, do_apply_restrictions=True,
+                             do_estimate_degrees=True)
+    degrees = {}
+    for group in data.integral_data:
+        for integral in group.integrals:
+            md = integral.metadata()
+            if md.get("quadrature_degree") is None:
+                degrees[_group_key(group.integral_type, group.subdomain_id)] = \
+                    md["estimated_polynomial_degree"]
+    return degrees
+
+
+def _group_key(integral_type: str, subdomain_id) -> tuple:
+    """(type, id) with UFL's names for the whole domain ("everywhere" in a form, "otherwise"
+    in its form data) and a one-id tuple (newer UFL) made one."""
+    if isinstance(subdomain_id, tuple) and len(subdomain_id) == 1:
+        subdomain_id = subdomain_id[0]
+    return integral_type, "otherwise" if subdomain_id == "everywhere" else subdomain_id
+
+
+def _pinned(form, degrees: dict):
+    """``form`` with every integral that sets no quadrature degree given the one of
+    ``degrees`` for its (type, subdomain id), so that a part of a form is integrated exactly
+    as within the whole."""
+    integrals = []
+    for integral in form.integrals():
+        md = dict(integral.metadata())
+        key = _group_key(integral.integral_type(), integral.subdomain_id())
+        if md.get("quadrature_degree") is None and key in degrees:
+            md["quadrature_degree"] = degrees[key]
+        integrals.append(integral.reconstruct(metadata=md))
+    return ufl.Form(integrals)
+
+
 def _const(mesh, value: float) -> fem.Constant:
     return fem.Constant(mesh, PETSc.ScalarType(value))
 
@@ -58,9 +97,17 @@ class TapeProblem:
         if self.with_air:
             self.bcs.append(self._ambient_pressure())
         v = ufl.TestFunctions(self.W) if self.with_air else (ufl.TestFunction(self.W), None)
-        self.residual_ufl = self._residual(self.w_hat, self.p_hat, *v)
+        bending, rest = self._residual_parts(self.w_hat, self.p_hat, *v)
+        self.residual_ufl = bending + rest
         self.residual = fem.form(self.residual_ufl)
-        self.jacobian = fem.form(ufl.derivative(self.residual_ufl, self.u, ufl.TrialFunction(self.W)))
+        # The plate's bending Jacobian (three quarters of the assembly time: the interior-facet
+        # terms) is linear in w, with constants that change only on a retarget: SteadySolver
+        # assembles it once and adds it to the rest, assembled at every Newton step. Both parts
+        # keep the quadrature degrees of the whole Jacobian, so their sum is its derivative.
+        du = ufl.TrialFunction(self.W)
+        degrees = _quadrature_degrees(ufl.derivative(self.residual_ufl, self.u, du))
+        self.jacobian_bending = fem.form(_pinned(ufl.derivative(bending, self.u, du), degrees))
+        self.jacobian_state = fem.form(_pinned(ufl.derivative(rest, self.u, du), degrees))
         p_post = self.p if self.with_air else None
         self.shell_residual_ufl = self._residual(self.w, p_post, ufl.TestFunction(self.V), None)
 
@@ -221,16 +268,27 @@ class TapeProblem:
             v, q = ufl.TestFunction(self.W), None
         return self._residual(self.w_hat, self.p_hat, v, q, rates=(w_t, w_tt, p_t))
 
+    def bending_constants(self) -> tuple[float, ...]:
+        """The values of the constants of the bending part of the residual (when they change,
+        its Jacobian must be assembled again)."""
+        return tuple(float(self.c[k].value) for k in ("scale", "W", "D", "nu", "alpha"))
+
     def _residual(self, w_hat, p_hat, v, q, rates=None):
         """Scaled residual: the shell tested with v, plus (q given) the Reynolds equation;
         ``rates`` = (w_hat_t, w_hat_tt, p_hat_t) adds the transient terms."""
+        bending, rest = self._residual_parts(w_hat, p_hat, v, q, rates)
+        return bending + rest
+
+    def _residual_parts(self, w_hat, p_hat, v, q, rates=None):
+        """The residual as (the scaled plate bending, linear in w_hat; everything else)."""
         c, d = self.c, self.domain
         dx, dxq, dS, ds_sym = self._measures()
         hx, hy = d.cell_sizes()
         n = ufl.FacetNormal(d.mesh)
         w = c["W"] * w_hat
-        form = bending_form(w, v, c["D"], c["nu"], c["alpha"], n, hx, hy, dx, dS, ds_sym)
-        form += membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
+        bending = c["scale"] * bending_form(w, v, c["D"], c["nu"], c["alpha"], n, hx, hy, dx, dS,
+                                            ds_sym)
+        form = membrane_form(w, v, c["Ds"] * d.wrap, c["tension_eff"], dx)
         form += (c["tension_factor"] * c["bwp"] * d.wrap * v * dx
                  - self.contact_pressure(w_hat) * v * dxq)
         if p_hat is not None:
@@ -243,7 +301,7 @@ class TapeProblem:
             air = reynolds_form(p_hat, q, self.clearance(w_hat), self.scene.air, c, hx,
                                 dxq(AIR_CELLS), rates=air_rates)
             form += c["air_scale"] * air
-        return form
+        return bending, form
 
     # -- state ----------------------------------------------------------------------------
     def initial_guess(self):

@@ -1,0 +1,42 @@
+"""SteadySolver assembles the plate's bending Jacobian once and adds it to the rest at every
+Newton step: the sum must be the Jacobian of the whole residual, with its quadrature."""
+import pytest
+import ufl
+from dolfinx import fem
+from dolfinx.fem import petsc as fem_petsc
+from mpi4py import MPI
+
+from solver import compat
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import SteadySolver
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+
+COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+
+
+@pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"], ["numerics.degree=3"],
+                                   ["operation.tension=0.3 N"]],
+                         ids=["with air", "dry", "deflection Q3", "retargeted tension"])
+def test_jacobian_in_parts_is_the_whole_jacobian(extra):
+    """|J_bending + J_state - J| / |J| at round-off, also after a retarget (the bending part's
+    constant 1/BWP changes, so the cached bending matrix must be assembled again)."""
+    retarget = extra == ["operation.tension=0.3 N"]
+    scene = load_scene(None, COARSE + ([] if retarget else extra))
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver = SteadySolver(problem)
+    x = solver.x
+    compat.petsc_vec(problem.u).copy(x)
+    solver._J(solver.snes, x, solver.A, solver.A)
+    if retarget:
+        problem.retarget(load_scene(None, COARSE + extra))
+        solver._J(solver.snes, x, solver.A, solver.A)
+    whole = fem.form(ufl.derivative(problem.residual_ufl, problem.u, ufl.TrialFunction(problem.W)))
+    J = fem_petsc.create_matrix(whole)
+    fem_petsc.assemble_matrix(J, whole, problem.bcs)
+    J.assemble()
+    norm = J.norm()
+    J.axpy(-1.0, solver.A)
+    assert J.norm() <= 1e-12 * norm
