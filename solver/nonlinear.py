@@ -87,8 +87,9 @@ class SteadySolver:
         defaults = dict(VI_DEFAULTS if vi else NEWTON_DEFAULTS, snes_rtol=rtol, snes_max_it=max_it)
         set_default_options(prefix, defaults)
         self.b = fem_petsc.create_vector(problem.residual)
-        self.A, self.B = self._matrices(problem)
+        self.B = fem_petsc.create_matrix(problem.jacobian_bending)  # cells and interior facets
         self._bending_key = None
+        self.A = self._bending_matrix().duplicate()  # the same nonzero structure, for the sum
         self.x = self.b.duplicate()
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
@@ -153,20 +154,11 @@ class SteadySolver:
         A.assemble()
         A.axpy(1.0, self._bending_matrix(), structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
 
-    @staticmethod
-    def _matrices(problem):
-        """The Jacobian matrix and the bending matrix, with one nonzero structure: the union of
-        both parts' entries (PETSc keeps only the entries assembled once, and SAME_NONZERO_PATTERN
-        in the sum needs identical structures)."""
-        A = fem_petsc.create_matrix(problem.jacobian_bending)  # cells and interior facets of W
-        for a in (problem.jacobian_bending, problem.jacobian_state):
-            fem_petsc.assemble_matrix(A, a, problem.bcs)
-        A.assemble()
-        return A, A.duplicate()
-
     def _bending_matrix(self):
         """The bending Jacobian (zero diagonal on the Dirichlet rows), assembled again only when
-        its constants changed (a retarget)."""
+        its constants changed (a retarget). Its element blocks cover every cell's and interior
+        facet's dofs of W, so they hold the rest's: the Jacobian matrix is its duplicate
+        (PETSc keeps only entries once assembled, and SAME_NONZERO_PATTERN needs one structure)."""
         key = self.problem.bending_constants()
         if key != self._bending_key:
             self.B.zeroEntries()
