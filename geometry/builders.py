@@ -69,17 +69,19 @@ def strip_layout(p):
 def strip_nodes(p):
     """Node coordinates [m] across each strip of :func:`strip_layout`.
 
-    Fine (``h_land_edge``) at land/groove edges and tape edges, growing to ``h_land``
+    Fine at land/groove edges and tape edges (``h_land_edge`` in a land strip,
+    ``h_groove_edge`` (default ``h_land_edge``) in a groove strip), growing to ``h_land``
     in lands and ``h_groove`` in grooves; symmetry lines of the single-land cell
     (groove centres) get ``h_groove``.
     """
     sym = isinstance(p, SingleLandGeometry)
     layout = strip_layout(p)
+    h_ge = p.h_land_edge if p.h_groove_edge is None else p.h_groove_edge
     out = []
     for i, (y0, y1, kind) in enumerate(layout):
-        h_in = p.h_land if kind == LAND else p.h_groove
-        ha = p.h_groove if sym and i == 0 else p.h_land_edge
-        hb = p.h_groove if sym and i == len(layout) - 1 else p.h_land_edge
+        h_in, h_edge = (p.h_land, p.h_land_edge) if kind == LAND else (p.h_groove, h_ge)
+        ha = p.h_groove if sym and i == 0 else h_edge
+        hb = p.h_groove if sym and i == len(layout) - 1 else h_edge
         out.append(graded_nodes(y0, y1, ha, hb, h_in, p.growth))
     return out
 

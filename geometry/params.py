@@ -53,6 +53,13 @@ def _check_sizes(p, land_width, groove_width):
     _require(p.h_land >= p.h_land_edge, "h_land", p.h_land,
              f"must be >= h_land_edge = {p.h_land_edge:g} m")
     shortest = min(p.wrap_start, p.wrap_end - p.wrap_start, p.length - p.wrap_end)
+    if p.h_groove_edge is not None:
+        _check_positive(p, ("h_groove_edge",))
+        if groove_width is not None:
+            _require(p.h_groove_edge <= 0.5 * groove_width, "h_groove_edge", p.h_groove_edge,
+                     f"must be <= groove_width/2 = {0.5 * groove_width:g} m")
+            _require(p.h_groove >= p.h_groove_edge, "h_groove", p.h_groove,
+                     f"must be >= h_groove_edge = {p.h_groove_edge:g} m")
     lines = ["h_wrap_line"]
     if p.h_wrap_exit is not None:
         _check_positive(p, ("h_wrap_exit",))
@@ -83,7 +90,8 @@ class FullWidthGeometry:
     ``pattern_offset``: y of the centre of one land [m], in [0, width); ``None``
     centres a land at width/2. ``grooved=False``: smooth roller, the whole width is
     one land (tag LAND_BASE) and the pattern widths only bound the mesh sizes.
-    Mesh sizes [m]: ``h_land_edge`` at land/groove edges and tape edges, ``h_land``
+    Mesh sizes [m]: ``h_land_edge`` at land/groove edges and tape edges (``h_groove_edge``,
+    if not None, on the groove side of an edge and at a tape edge over a groove), ``h_land``
     inside lands, ``h_groove`` inside grooves, ``h_wrap_line`` at the wrap lines
     (``h_wrap_exit``, if not None, at the exit line x = wrap_end instead),
     ``h_wrap`` inside the wrap, ``h_free`` outside it; ``growth`` in [1, 2] bounds
@@ -99,6 +107,7 @@ class FullWidthGeometry:
     pattern_offset: Optional[float] = None
     grooved: bool = True
     h_land_edge: float = 10e-6
+    h_groove_edge: Optional[float] = None
     h_land: float = 40e-6
     h_groove: float = 100e-6
     h_wrap_line: float = 50e-6
@@ -151,6 +160,7 @@ class SingleLandGeometry:
     wrap_start: float
     wrap_end: float
     h_land_edge: float = 10e-6
+    h_groove_edge: Optional[float] = None
     h_land: float = 40e-6
     h_groove: float = 100e-6
     h_wrap_line: float = 50e-6

@@ -6,7 +6,8 @@
 For the three rollers of Fig. 4.3-4.4 (Table 4.1 tape, T = 0.7 N, 6 m/s) it prints the air
 overpressure at the wrap centre over BWP (text: ~0.8, ~1.0, ~1.2), the largest contact pressure
 over BWP (text: edge contact above 10 BWP for (300, 500)), and the outermost against the central
-land loads. Recorded output: runs/recorded/ch4_findings.txt.
+land loads, with the Newton iterations (those on the sequencing's coarse mesh) and the solve
+time. Recorded output: runs/recorded/ch4_findings.txt.
 """
 from __future__ import annotations
 
@@ -29,8 +30,9 @@ def main() -> None:
     args = parser.parse_args()
     say = print if MPI.COMM_WORLD.rank == 0 else (lambda *a: None)
     say("| (2LL, 2LG) um | (p-pa)/BWP centre: text / here | max pc/BWP | traction ratio "
-        "| flying height nm | land loads N/m, contact / air: outermost full land | central land |")
-    say("|---|---|---|---|---|---|---|")
+        "| flying height nm | land loads N/m, contact / air: outermost full land | central land "
+        "| Newton its (coarse mesh) | solve s |")
+    say("|---|---|---|---|---|---|---|---|---|")
     for name, text in SCENES.items():
         scene = load_scene(HERE / name, args.overrides)
         f = summary(solve_steady(scene, MPI.COMM_WORLD))
@@ -42,7 +44,9 @@ def main() -> None:
             f"| {f['contact_pressure_max_over_bwp']:.1f} | {f['traction_ratio']:.3f} "
             f"| {1e9 * f['flying_height_m']:.0f} "
             f"| {outer['contact_line_load_N_per_m']:.3f} / {outer['air_line_load_N_per_m']:.3f} "
-            f"| {centre['contact_line_load_N_per_m']:.3f} / {centre['air_line_load_N_per_m']:.3f} |")
+            f"| {centre['contact_line_load_N_per_m']:.3f} / {centre['air_line_load_N_per_m']:.3f} "
+            f"| {f['solver']['newton_iterations']} ({f['solver']['coarse_mesh_newton_iterations']}) "
+            f"| {f['solver']['solve_time_s']:.0f} |")
 
 
 if __name__ == "__main__":

@@ -132,7 +132,7 @@ def check_supported(scene) -> None:
 
 
 def report(figures: dict, out_dir: Path, say) -> None:
-    from solver.pipeline import EXIT_CELLS
+    from solver.mesh import EXIT_CELLS
     s = figures["solver"]
     if "transient" in figures:
         tr = figures["transient"]

@@ -29,13 +29,15 @@ STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
 
 
-def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
+def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
     """Dry contact at rest, then (with air) up to the scene's speed.
 
     ``start_fraction`` > 0 is a warm start: the problem's state is taken as converged at that
     fraction of the scene's speeds (e.g. the previous speed of a sweep over V, after
     ``problem.retarget(scene)``: start_fraction = V_previous / V), the dry solve is skipped and
-    the speed ramp begins there. 0 (the default) starts from rest as before."""
+    the speed ramp begins there. 0 (the default) starts from rest as before. ``loose``: the
+    final state is a starting point too (a coarse mesh's, solver.sequencing), solved to
+    STEP_RTOL like the intermediate ones."""
     n = scene.numerics
     if problem.rigid and n.rigid_vi and problem.with_air:
         raise ValueError("numerics.rigid_vi = true: the VI is available for dry contact only "
@@ -51,15 +53,17 @@ def solve(problem, scene, start_fraction: float = 0.0) -> SolveInfo:
     try:
         if start_fraction == 0.0:
             problem.set_speed(0.0)
-            steps = _dry(problem, solver, n, final=not problem.with_air)
+            steps = _dry(problem, solver, n, final=not problem.with_air and not loose)
         if problem.with_air:
             at = (f" at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
                   f"contact.compliance = {scene.contact.compliance:g} Pa)") if soft else ""
-            steps += _speed(problem, solver, scene, start_fraction, rejected, final=not soft, at=at)
+            steps += _speed(problem, solver, scene, start_fraction, rejected,
+                            final=not soft and not loose, at=at)
         if soft:
-            steps += _compliance(problem, solver, scene.contact.compliance, rejected)
+            steps += _compliance(problem, solver, scene.contact.compliance, rejected, final=not loose)
     finally:
         problem.set_compliance(scene.contact.compliance)  # also after a failure
+        solver.destroy()
     if problem.with_air:
         check_pressure(problem)
     last, tried = steps[-1], steps + rejected
@@ -82,7 +86,10 @@ def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
                               rtol=rtol))
     if n.rigid_vi:
         vi = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, prefix=VI_PREFIX, vi=True)
-        steps.append(vi.solve("rigid contact, variational inequality"))
+        try:
+            steps.append(vi.solve("rigid contact, variational inequality"))
+        finally:
+            vi.destroy()
     return steps
 
 
@@ -131,10 +138,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     return steps
 
 
-def _compliance(problem, solver, goal: float, rejected: list) -> list[SolveInfo]:
+def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
     to COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio it
-    tried."""
+    tried. ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     while done > goal:
@@ -143,7 +150,8 @@ def _compliance(problem, solver, goal: float, rejected: list) -> list[SolveInfo]
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
-                                      stall=True, rtol=None if target <= goal else STEP_RTOL))
+                                      stall=True,
+                                      rtol=None if target <= goal and final else STEP_RTOL))
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)

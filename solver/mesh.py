@@ -50,6 +50,7 @@ class Domain:
         return abs(J[0, 0]) + abs(J[0, 1]), abs(J[1, 0]) + abs(J[1, 1])
 
 
+EXIT_CELLS = 3.5  # cells of numerics.h_wrap_exit per exit length below which run_full_width warns
 TRANSIENT_EXIT_RATIO = 4.0  # h_wrap_line / h_wrap_exit of a transient run that leaves it unset
 
 
@@ -70,7 +71,7 @@ def wrap_exit_size(scene: Scene) -> float:
 def geometry_params(scene: Scene):
     """The geometry parameters of a scene (full-width or single-land cell)."""
     t, r, n = scene.tape, scene.roller, scene.numerics
-    sizes = dict(h_land_edge=n.h_land_edge, h_land=n.h_land, h_groove=n.h_groove,
+    sizes = dict(h_land_edge=n.h_land_edge, h_groove_edge=n.h_groove_edge, h_land=n.h_land, h_groove=n.h_groove,
                  h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,
                  h_free=n.h_free, growth=n.growth)
     if scene.analysis.domain == "single-land":

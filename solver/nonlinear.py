@@ -61,6 +61,7 @@ class SolveInfo:
     wall_time_s: float
     continuation_steps: int = 0
     rejected_steps: int = 0  # continuation tries undone; their iterations and time are counted
+    coarse_newton_iterations: int = 0  # of them on a coarse mesh first (solver.sequencing)
 
 
 def reason_name(reason: int) -> str:
@@ -167,6 +168,12 @@ class SteadySolver:
             self.B.assemble()
             self._bending_key = key
         return self.B
+
+    def destroy(self) -> None:
+        """Free the PETSc objects (the factorisation, both matrices) now: the SNES holds this
+        solver's callbacks, a reference cycle that Python's collector does not see into."""
+        for obj in (self.snes, self.A, self.B, self.b, self.x):
+            obj.destroy()
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
               max_it: int | None = None, stall: bool = False) -> SolveInfo:

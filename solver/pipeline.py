@@ -11,7 +11,7 @@ import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
-from solver import compat, continuation, metrics
+from solver import compat, continuation, metrics, sequencing
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import SolveInfo, SteadySolver
@@ -35,9 +35,17 @@ def solve_steady(scene: Scene, comm) -> SteadyResult:
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
     problem.initial_guess()
-    info = continuation.solve(problem, scene)
+    if sequencing.applies(scene):
+        info = sequencing.solve(problem, scene, say=lambda text: _say(comm, text))
+    else:
+        info = continuation.solve(problem, scene)
     data = metrics.owned_data(problem)
     return SteadyResult(scene, domain, problem, info, data, time.perf_counter() - start)
+
+
+def _say(comm, text: str) -> None:
+    if comm.rank == 0:
+        print(text, flush=True)
 
 
 def contact_area(result: SteadyResult) -> float:
@@ -88,7 +96,11 @@ def dry_state(problem: TapeProblem, scene: Scene):
     problem.initial_guess()
     problem.set_speed(0.0)
     n = scene.numerics
-    continuation._dry(problem, SteadySolver(problem, rtol=n.rtol, max_it=n.max_it), n, final=True)
+    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+    try:
+        continuation._dry(problem, solver, n, final=True)
+    finally:
+        solver.destroy()
     return problem.u.x.array.copy()
 
 
@@ -131,6 +143,7 @@ def summary(result: SteadyResult) -> dict:
                    "newton_iterations": info.newton_iterations,
                    "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
                    "rejected_continuation_steps": info.rejected_steps,
+                   "coarse_mesh_newton_iterations": info.coarse_newton_iterations,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
                    "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),
@@ -153,7 +166,6 @@ def summary(result: SteadyResult) -> dict:
     }
 
 
-EXIT_CELLS = 3.5  # cells of numerics.h_wrap_exit per exit length below which run_full_width warns
 
 
 def _exit_resolution(result: SteadyResult, h_f: float) -> dict:

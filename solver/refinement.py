@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 
 SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free")  # [numerics], m
+OPTIONAL_SIZES = ("h_groove_edge", "h_wrap_exit")  # [numerics], m; None: derived from SIZES
 
 
 def mesh_sizes(numerics) -> dict[str, float]:
-    """Every mesh size [m] of ``numerics`` (a Numerics): SIZES, and h_wrap_exit where it is set."""
-    keys = SIZES + (("h_wrap_exit",) if numerics.h_wrap_exit is not None else ())
+    """Every mesh size [m] of ``numerics`` (a Numerics): SIZES, and the optional ones
+    (h_groove_edge, h_wrap_exit) where they are set."""
+    keys = SIZES + tuple(k for k in OPTIONAL_SIZES if getattr(numerics, k) is not None)
     return {k: getattr(numerics, k) for k in keys}
 
 

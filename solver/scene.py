@@ -211,10 +211,17 @@ class Analysis(_Params):
 class Numerics(_Params):
     """Discretisation and solver settings (mesh sizes in metres)."""
     table = "numerics"
-    h_land_edge: float = _q(10e-6, "length", gt=0, doc="cell size across a land edge")
+    # The defaults are the work-precision front's pick for the default scene: the cheapest
+    # setting within 1 % on every summary figure (runs/recorded/work_precision_default/).
+    h_land_edge: float = _q(5e-6, "length", gt=0, doc="cell size across a land edge")
+    h_groove_edge: float | None = _q(None, "length", gt=0, optional=True,
+                                     doc="cell size on the groove side of a land edge (and at a "
+                                     "tape edge over a groove); default h_land_edge. The tape's "
+                                     "bending length over a groove, sqrt(D / (T/W)), is several "
+                                     "times its contact length on a land, (D / k_c)^(1/4)")
     h_land: float = _q(40e-6, "length", gt=0, doc="largest cell across a land")
     h_groove: float = _q(100e-6, "length", gt=0, doc="largest cell across a groove")
-    h_wrap_line: float = _q(50e-6, "length", gt=0, doc="cell size along x at the wrap lines")
+    h_wrap_line: float = _q(25e-6, "length", gt=0, doc="cell size along x at the wrap lines")
     h_wrap_exit: float | None = _q(None, "length", gt=0, optional=True,
                                    doc="cell size along x at the wrap exit line L2, where the air "
                                    "pressure spikes; default h_wrap_line, a quarter of it for "
@@ -227,6 +234,11 @@ class Numerics(_Params):
                                 "converges at first order only: runs/recorded/refinement_default_q*.txt)")
     penalty: float = _q(8.0, gt=0, doc="C0-IP penalty factor alpha (times D/h)")
     quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
+    coarse_mesh: str = _choice("auto", ("auto", "on", "off"),
+                               doc="mesh sequencing (solver.sequencing): the continuation runs on a "
+                               "mesh with every size doubled and Newton finishes on this one from "
+                               "its state; auto: on where this mesh has at least "
+                               "solver.sequencing.MIN_CELLS cells")
     rtol: float = _q(1e-9, gt=0, lt=1, doc="SNES relative residual tolerance")
     max_it: int = _int(50, ge=1, le=1000, doc="SNES iterations per solve")
     rigid_vi: bool = _flag(False, "rigid contact: finish the penalty continuation with the SNES VI "
@@ -335,7 +347,10 @@ class Scene:
 
 # Optional parameters added after sweep tables were recorded: left out of a scene's identity while
 # unset (None means the behaviour from before they existed), so those tables still resume.
-LATER_OPTIONAL = (("numerics", "h_wrap_exit"),)
+LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"))
+# How the steady state is reached, not which state it is (the same to solver tolerance): never
+# part of a scene's identity.
+SOLVER_PATH = (("numerics", "coarse_mesh"),)
 
 
 def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -345,6 +360,8 @@ def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
     for table, key in LATER_OPTIONAL:
         if table in out and out[table].get(key, None) is None:
             out[table].pop(key, None)
+    for table, key in SOLVER_PATH:
+        out.get(table, {}).pop(key, None)
     return out
 
 

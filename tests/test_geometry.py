@@ -108,6 +108,9 @@ def test_graded_nodes_short_interval():
     (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=0.0), "h_wrap_exit"),
     (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=800 * UM), "h_wrap"),
     (SingleLandGeometry, SINGLE, dict(h_wrap_exit=10e-3), "h_wrap_exit"),
+    (FullWidthGeometry, DEFAULT, dict(h_groove_edge=-1 * UM), "h_groove_edge"),
+    (FullWidthGeometry, DEFAULT, dict(h_groove_edge=300 * UM), "h_groove_edge"),
+    (SingleLandGeometry, SINGLE, dict(h_groove_edge=200 * UM), "h_groove"),
     (SingleLandGeometry, SINGLE, dict(land_width=-3e-4), "land_width"),
     (SingleLandGeometry, SINGLE, dict(wrap_start=6e-3), "wrap_start"),
     (SingleLandGeometry, SINGLE, dict(wrap_end=7.1e-3), "wrap_end"),
@@ -234,6 +237,32 @@ def test_full_width_speed_default():
     _build(build_full_width, FullWidthGeometry(**{**DEFAULT, "land_width": 50 * UM,
                                                    "groove_width": 300 * UM}))
     assert time.perf_counter() - t < 5.0
+
+
+@pytest.mark.parametrize("cls, base, builder", [(FullWidthGeometry, DEFAULT, build_full_width),
+                                                 (SingleLandGeometry, SINGLE, build_single_land)])
+@pytest.mark.parametrize("groove_edge", [None, 20 * UM])
+def test_groove_edge_size(cls, base, builder, groove_edge):
+    """Land edges: h_land_edge on the land side, h_groove_edge (default h_land_edge) on the
+    groove side; fewer cells across the grooves when it is coarser."""
+    p = cls(**{**base, "h_land_edge": 5 * UM, "h_groove_edge": groove_edge})
+    gt, _ = _build(builder, p)
+    hy = np.diff(gt.y_nodes)
+    inner = [(y0, y1) for _, y0, y1 in gt.lands if y0 > gt.y_min and y1 < gt.y_max]
+    assert inner
+    for y0, y1 in inner:
+        for edge, land_side in ((y0, 1), (y1, -1)):
+            k = np.argmin(np.abs(gt.y_nodes - edge))
+            assert gt.y_nodes[k] == pytest.approx(edge, abs=1e-12)
+            land_cell, groove_cell = (hy[k], hy[k - 1]) if land_side > 0 else (hy[k - 1], hy[k])
+            assert land_cell == pytest.approx(p.h_land_edge, rel=0.2)
+            assert groove_cell == pytest.approx(groove_edge or p.h_land_edge, rel=0.2)
+    edges = [y for _, y0, y1 in gt.lands for y in (y0, y1)]
+    inside = ~np.isin(np.round(gt.y_nodes[1:-1], 12), np.round(edges, 12))  # within a strip
+    ratio = np.maximum(hy[1:] / hy[:-1], hy[:-1] / hy[1:])
+    assert ratio[inside].max() <= p.growth * (1 + 1e-9)
+    if groove_edge is not None:
+        assert mesh_counts(p)[1] < mesh_counts(p.replace(h_groove_edge=None))[1]
 
 
 @pytest.mark.parametrize("exit_size", [None, 10 * UM])

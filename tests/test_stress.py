@@ -106,7 +106,7 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
 
-    def failing(problem, solver, goal, rejected):
+    def failing(problem, solver, goal, rejected, final=True):
         problem.set_compliance(3e3)
         raise SolverError("compliance continuation at full speed stopped at P0 = 3e+03 Pa")
     monkeypatch.setattr(continuation, "_compliance", failing)

@@ -22,7 +22,7 @@ FREE_SPAN = ["roller.grooved=false", "tape.width=1 mm", "operation.tension=0.055
 
 
 @pytest.mark.parametrize("kind, exit_set, expected", [
-    ("steady", None, 50e-6), ("transient", None, 50e-6 / TRANSIENT_EXIT_RATIO),
+    ("steady", None, 25e-6), ("transient", None, 25e-6 / TRANSIENT_EXIT_RATIO),
     ("steady", "20 um", 20e-6), ("transient", "20 um", 20e-6)])
 def test_wrap_exit_size_refined_for_a_transient_run(kind, exit_set, expected):
     """The exit line L2 gets h_wrap_line in a steady run, h_wrap_line / 4 in a transient one
@@ -30,7 +30,7 @@ def test_wrap_exit_size_refined_for_a_transient_run(kind, exit_set, expected):
     the geometry is built with it."""
     overrides = [f"analysis.kind={kind}"] + ([f"numerics.h_wrap_exit={exit_set}"] if exit_set else [])
     scene = load_scene(None, overrides)
-    assert scene.numerics.h_wrap_line == pytest.approx(50e-6)
+    assert scene.numerics.h_wrap_line == pytest.approx(25e-6)
     assert wrap_exit_size(scene) == pytest.approx(expected)
     assert geometry_params(scene).h_wrap_exit == pytest.approx(expected)
 

@@ -4,7 +4,7 @@
     python benchmark_default.py [--set table.key=value ...]
 
 Runs run_full_width.py under mpirun with 1 and 2 ranks and prints DOFs, Newton and linear
-iterations, continuation steps, wall time (the whole job, and the solve alone), peak memory and
+iterations (those on the coarse mesh of the sequencing in brackets), continuation steps, wall time (the whole job, and the solve alone), peak memory and
 the 2-rank speed-up, with the summary figures so that runs can be compared. Recorded output:
 runs/recorded/benchmark_default.txt.
 """
@@ -44,12 +44,13 @@ def main() -> None:
     args = parser.parse_args()
     results = {ranks: run(ranks, args.overrides) for ranks in (1, 2)}
     print(f"scene: default{' + ' + ', '.join(args.overrides) if args.overrides else ''}")
-    print("| ranks | dofs w + p | Newton its | linear its | continuation steps | job wall s "
+    print("| ranks | dofs w + p | Newton its (on the coarse mesh) | linear its | continuation steps | job wall s "
           "| solve s | peak RSS MB (max rank / all) | traction ratio | flying height nm |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for ranks, s in results.items():
         sol = s["solver"]
         print(f"| {ranks} | {s['mesh']['dofs']['w']} + {s['mesh']['dofs']['p']} | {sol['newton_iterations']} "
+              f"({sol.get('coarse_mesh_newton_iterations', 0)}) "
               f"| {sol['linear_iterations']} | {sol['continuation_steps']} | {s['process_wall_s']:.1f} "
               f"| {sol['solve_time_s']:.1f} | {sol['peak_rss_MB_max_rank']:.0f} / {sol['peak_rss_MB_all_ranks']:.0f} "
               f"| {s['traction_ratio']:.5f} | {1e9 * s['flying_height_m']:.2f} |")

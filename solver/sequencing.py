@@ -1,0 +1,202 @@
+"""Mesh sequencing: a converged state on a coarser mesh of the same scene, carried over to the
+scene's mesh as the Newton starting point there.
+
+Both meshes are conforming tensor products of graded node lines (geometry.builders), so a
+Lagrange field of degree k on the coarse mesh is, in each rectangle, the tensor product of 1D
+degree-k polynomials through the cell's k + 1 node lines in x and in y. It is gathered onto
+that global table of node lines (every rank gets the whole coarse field: a few MB) and evaluated
+exactly at the fine mesh's dof coordinates; no point location across ranks is needed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from geometry import mesh_counts
+from solver import continuation
+from solver.contact import PENALTY_DEPTHS
+from solver.mesh import EXIT_CELLS, build_domain, geometry_params, wrap_exit_size
+from solver.nonlinear import SolveInfo, SolverError, SteadySolver
+from solver.problem import TapeProblem
+from solver.refinement import scaled_sizes
+from solver.scene import Scene, build_scene
+
+COARSE_FACTOR = 2.0  # every mesh size of the coarse level, relative to the scene's
+# numerics.coarse_mesh = "auto" sequences meshes of at least this many cells: there the
+# factorisation (2-5 s a Newton step on 2 ranks) dominates and the 20-40 continuation steps
+# cost a quarter as much on the coarse mesh; below, the direct path is as quick.
+MIN_CELLS = 10_000
+FOIL_BEARING = 0.643  # h0 = 0.643 R (6 mu U / T')^(2/3), the classical foil bearing (Eq. 1.5.4)
+_DIGITS = 12  # coordinates [m] rounded to 1e-12 m to find the node lines
+
+
+def _owned(space, values):
+    """(coordinates (n, 2), values) of the dofs this rank owns (scalar space)."""
+    n = space.dofmap.index_map.size_local
+    return space.tabulate_dof_coordinates()[:n, :2], values[:n]
+
+
+def _lines(t):
+    """The distinct node lines of the coordinates ``t`` [m] (the mean of each group equal to
+    1e-12 m) and each coordinate's line index."""
+    _, index = np.unique(np.round(t, _DIGITS), return_inverse=True)
+    index = index.ravel()
+    return np.bincount(index, weights=t) / np.bincount(index), index
+
+
+class TensorField:
+    """A scalar Lagrange field of degree ``degree`` on a tensor-product mesh with cell vertex
+    lines ``x_nodes``, ``y_nodes`` [m], held on every rank as the table of its nodal values."""
+
+    def __init__(self, comm, space, values, x_nodes, y_nodes, degree: int):
+        coords, vals = _owned(space, values)
+        coords = np.concatenate(comm.allgather(coords))
+        vals = np.concatenate(comm.allgather(vals))
+        self.k = degree
+        self.xv, self.yv = np.asarray(x_nodes), np.asarray(y_nodes)
+        self.X, ix = _lines(coords[:, 0])
+        self.Y, iy = _lines(coords[:, 1])
+        expected = (degree * (len(self.xv) - 1) + 1, degree * (len(self.yv) - 1) + 1)
+        if (len(self.X), len(self.Y)) != expected or len(vals) != expected[0] * expected[1]:
+            raise ValueError(f"TensorField: {len(self.X)} x {len(self.Y)} node lines and "
+                             f"{len(vals)} dofs, expected {expected[0]} x {expected[1]}: not a "
+                             f"degree-{degree} Lagrange field on this tensor-product mesh")
+        self.table = np.zeros(expected)
+        self.table[ix, iy] = vals
+
+    def _weights(self, nodes, vertices, t):
+        """Cell indices and the k + 1 1D Lagrange weights at the points ``t``."""
+        k = self.k
+        cell = np.clip(np.searchsorted(vertices, t, side="right") - 1, 0, len(vertices) - 2)
+        pts = nodes[k * cell[:, None] + np.arange(k + 1)[None, :]]      # (n, k + 1)
+        w = np.ones_like(pts)
+        for a in range(k + 1):
+            for b in range(k + 1):
+                if a != b:
+                    w[:, a] *= (t - pts[:, b]) / (pts[:, a] - pts[:, b])
+        return cell, w
+
+    def __call__(self, points):
+        """The field at the (n, 2) ``points`` [m] (inside the mesh)."""
+        k = self.k
+        cx, wx = self._weights(self.X, self.xv, points[:, 0])
+        cy, wy = self._weights(self.Y, self.yv, points[:, 1])
+        out = np.zeros(len(points))
+        for a in range(k + 1):
+            for b in range(k + 1):
+                out += self.table[k * cx + a, k * cy + b] * wx[:, a] * wy[:, b]
+        return out
+
+
+def _parts(problem):
+    """[(collapsed space, map into u's local array, degree)] of the problem's unknown."""
+    n = problem.scene.numerics
+    if not problem.with_air:
+        return [(problem.V, np.arange(len(problem.u.x.array)), n.degree)]
+    return [(problem.V, np.asarray(problem.w_map), n.degree),
+            (problem.Q, np.asarray(problem.p_map), n.pressure_degree)]
+
+
+def transfer(coarse, fine) -> None:
+    """Set ``fine.u`` (a TapeProblem) to the state of ``coarse.u`` (a TapeProblem of the same
+    scene on another tensor-product mesh of the same domain), evaluated at fine's dof
+    coordinates. Both must carry the same fields (with or without air)."""
+    if coarse.with_air != fine.with_air:
+        raise ValueError("transfer: the coarse and fine problems must both carry air or neither")
+    comm = fine.domain.comm
+    tc = coarse.domain.tags
+    u_c = coarse.u.x.array
+    for (space_c, map_c, degree), (space_f, map_f, _) in zip(_parts(coarse), _parts(fine)):
+        field = TensorField(comm, space_c, u_c[map_c], tc.x_nodes, tc.y_nodes, degree)
+        coords = space_f.tabulate_dof_coordinates()[:, :2]
+        fine.u.x.array[map_f] = field(coords)
+    fine.u.x.scatter_forward()
+    fine.sync()
+
+
+def coarse_scene(scene: Scene) -> Scene | None:
+    """The scene with every mesh size times COARSE_FACTOR; None where that mesh is not valid
+    (a size too coarse for the pattern or the wrap)."""
+    try:
+        coarse = build_scene(scene.to_dict(), scaled_sizes(scene.numerics, COARSE_FACTOR))
+        geometry_params(coarse)  # validates the sizes against the pattern and the wrap
+    except ValueError:
+        return None
+    return coarse
+
+
+def exit_length(scene: Scene) -> float:
+    """sqrt(2 R h0) [m]: where the roller falls away from the tape by the foil-bearing
+    clearance h0 past the wrap exit, the length of the exit's pressure spike (0 at rest)."""
+    speed = scene.operation.tape_speed + scene.roller_speed
+    R = scene.roller.radius
+    h0 = FOIL_BEARING * R * (6 * scene.air.viscosity * speed / scene.tension_per_width) ** (2 / 3)
+    return float(np.sqrt(2 * R * h0))
+
+
+def applies(scene: Scene) -> bool:
+    """Whether :func:`solve` sequences this scene: numerics.coarse_mesh; never with the rigid
+    VI, whose active-set Newton needs its own path; with "auto" only on meshes of MIN_CELLS
+    cells or more whose coarse mesh still holds EXIT_CELLS cells along the wrap exit's length
+    (an unresolved exit spike falls below vacuum: doubling the previous default's 50 um exit
+    cells did, on the default scene)."""
+    n = scene.numerics
+    if n.coarse_mesh == "off" or (scene.contact.model == "rigid" and n.rigid_vi):
+        return False
+    coarse = coarse_scene(scene)
+    if coarse is None:
+        return False
+    if n.coarse_mesh == "auto":
+        nx, ny = mesh_counts(geometry_params(scene))
+        moving = scene.operation.tape_speed + scene.roller_speed > 0
+        if nx * ny < MIN_CELLS or (moving and wrap_exit_size(coarse) * EXIT_CELLS > exit_length(scene)):
+            return False
+    return True
+
+
+def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
+    """The steady state of ``problem`` (a TapeProblem of ``scene``, at its initial guess):
+    :func:`continuation.solve` on the coarse mesh (to STEP_RTOL), :func:`transfer`, then Newton
+    at the scene's speed and compliance on this mesh. Where either stage fails, the direct
+    continuation on this mesh (what :func:`applies` False does), and ``say`` tells why."""
+    start = time.perf_counter()
+    coarse = coarse_scene(scene)
+    fine_start = problem.u.x.array.copy()
+    try:
+        c_problem = TapeProblem(build_domain(geometry_params(coarse), problem.domain.comm), coarse)
+        c_problem.initial_guess()
+        first = continuation.solve(c_problem, coarse, loose=True)
+        transfer(c_problem, problem)
+        del c_problem
+        last = _finish(problem, scene)
+    except SolverError as err:
+        say(f"mesh sequencing: {err} Solving on the scene's mesh from rest instead.")
+        problem.u.x.array[:] = fine_start
+        problem.u.x.scatter_forward()
+        info = continuation.solve(problem, scene)
+        return dataclasses.replace(info, wall_time_s=time.perf_counter() - start)
+    return SolveInfo(True, last.reason, last.reason_name,
+                     first.newton_iterations + last.newton_iterations,
+                     first.linear_iterations + last.linear_iterations,
+                     time.perf_counter() - start, continuation_steps=first.continuation_steps,
+                     rejected_steps=first.rejected_steps,
+                     coarse_newton_iterations=first.newton_iterations)
+
+
+def _finish(problem, scene: Scene) -> SolveInfo:
+    """Newton on the scene's mesh at its full speed (the last penalty depth if rigid)."""
+    if problem.rigid:
+        problem.set_penalty_depth(PENALTY_DEPTHS[-1])
+    problem.set_speed(1.0 if problem.with_air else 0.0)
+    problem.set_compliance(scene.contact.compliance)
+    n = scene.numerics
+    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+    try:
+        info = solver.solve("steady solve on the scene's mesh from the coarse mesh's state")
+    finally:
+        solver.destroy()
+    if problem.with_air:
+        continuation.check_pressure(problem)
+    return info

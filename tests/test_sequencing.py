@@ -1,0 +1,101 @@
+"""Mesh sequencing (solver.sequencing): the exact transfer of Lagrange fields between tensor-product
+meshes, when it applies, and a sequenced solve against the direct one."""
+import numpy as np
+import pytest
+from dolfinx import fem
+from mpi4py import MPI
+
+from solver import sequencing
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import SolverError
+from solver.pipeline import solve_steady, summary
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+
+# the default scene narrowed to 0.8 mm (one inner land) on a coarse mesh, its tension scaled
+NARROW = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=15 um",
+          "numerics.h_land=40 um", "numerics.h_groove=100 um", "numerics.h_wrap_line=50 um",
+          "numerics.h_wrap=500 um", "numerics.h_free=500 um"]
+FINER = ["numerics.h_land_edge=10 um", "numerics.h_wrap_line=30 um", "numerics.h_wrap=300 um",
+         "numerics.h_free=300 um"]
+
+
+def _problem(overrides):
+    scene = load_scene(None, NARROW + overrides)
+    return TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+
+
+def _poly(x, k):
+    """A polynomial of degree k in x and in y separately (in the Q_k space), x in metres."""
+    s, t = x[0] / 7.1e-3, x[1] / 0.8e-3
+    return (1 + s + 2 * t) ** k * (1.5 - s * t) ** 0 + s**k * t**k - 3 * (s * t) ** (k - 1)
+
+
+@pytest.mark.parametrize("degree", [2, 3])
+def test_transfer_is_exact_for_tensor_polynomials(degree):
+    """Q_k fields on one mesh, evaluated at another mesh's dofs: exact to round-off for a
+    polynomial of degree k in x and y (also across ranks, whose partitions differ)."""
+    extra = [f"numerics.degree={degree}", f"numerics.pressure_degree={degree}"]
+    coarse, fine = _problem(extra), _problem(extra + FINER)
+    for space, dofs in ((coarse.V, coarse.w_map), (coarse.Q, coarse.p_map)):
+        f = fem.Function(space)
+        f.interpolate(lambda x: _poly(x, degree))
+        coarse.u.x.array[dofs] = f.x.array
+    sequencing.transfer(coarse, fine)
+    for space, part in ((fine.V, fine.w), (fine.Q, fine.p)):
+        exact = _poly(space.tabulate_dof_coordinates().T, degree)
+        err = MPI.COMM_WORLD.allreduce(float(np.abs(part.x.array - exact).max()), op=MPI.MAX)
+        assert err < 1e-10 * np.abs(exact).max()
+
+
+def test_transfer_of_a_coarser_degree_is_refused():
+    coarse = _problem([])
+    with pytest.raises(ValueError, match="not a degree-3 Lagrange field"):
+        sequencing.TensorField(MPI.COMM_WORLD, coarse.V, coarse.w.x.array, coarse.domain.tags.x_nodes,
+                               coarse.domain.tags.y_nodes, 3)
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    ([], True),                                              # the default scene: 3e4 cells
+    (["numerics.coarse_mesh=off"], False),
+    (["operation.tape_speed=0 m/s"], True),                  # dry: no wrap exit to resolve
+    # auto: 100 um coarse exit cells, 2.4 per foil-bearing exit length (the previous default mesh)
+    (["numerics.h_land_edge=10 um", "numerics.h_wrap_line=50 um"], False),
+    (["numerics.h_land_edge=10 um", "numerics.h_wrap_line=50 um", "numerics.coarse_mesh=on"], True),
+    (NARROW, False),                                         # auto: too few cells
+    (NARROW + ["numerics.coarse_mesh=on"], True),
+    (["contact.model=rigid", "numerics.rigid_vi=true", "operation.tape_speed=0 m/s"], False),
+    # doubled, the land edge cells would not fit a 30 um land
+    (["roller.land_width=30 um", "numerics.h_land_edge=10 um", "numerics.coarse_mesh=on"], False),
+])
+def test_when_it_applies(overrides, expected):
+    assert sequencing.applies(load_scene(None, overrides)) == expected
+
+
+@pytest.fixture(scope="module")
+def direct():
+    return summary(solve_steady(load_scene(None, NARROW + ["numerics.coarse_mesh=off"]), MPI.COMM_WORLD))
+
+
+@pytest.mark.slow
+def test_sequenced_solve_is_the_direct_solve(direct):
+    """The same state to solver tolerance, in fewer Newton iterations on the scene's mesh."""
+    seq = summary(solve_steady(load_scene(None, NARROW + ["numerics.coarse_mesh=on"]), MPI.COMM_WORLD))
+    assert seq["converged"] and seq["solver"]["coarse_mesh_newton_iterations"] > 0
+    fine_its = seq["solver"]["newton_iterations"] - seq["solver"]["coarse_mesh_newton_iterations"]
+    assert fine_its < direct["solver"]["newton_iterations"] / 2
+    for key in ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre"):
+        assert seq[key] == pytest.approx(direct[key], rel=1e-6), key
+    assert seq["force_balance_residual"] < 1e-6
+
+
+@pytest.mark.slow
+def test_failed_finish_falls_back_to_the_direct_solve(direct, monkeypatch, capsys):
+    def fail(problem, scene):
+        raise SolverError("steady solve on the scene's mesh did not converge (test).")
+    monkeypatch.setattr(sequencing, "_finish", fail)
+    seq = summary(solve_steady(load_scene(None, NARROW + ["numerics.coarse_mesh=on"]), MPI.COMM_WORLD))
+    assert seq["solver"]["coarse_mesh_newton_iterations"] == 0
+    assert seq["traction_ratio"] == pytest.approx(direct["traction_ratio"], rel=1e-9)
+    if MPI.COMM_WORLD.rank == 0:
+        assert "Solving on the scene's mesh from rest instead" in capsys.readouterr().out
