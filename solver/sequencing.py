@@ -160,7 +160,8 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     """The steady state of ``problem`` (a TapeProblem of ``scene``, at its initial guess):
     :func:`continuation.solve` on the coarse mesh (to STEP_RTOL), :func:`transfer`, then Newton
     at the scene's speed and compliance on this mesh. Where either stage fails, the direct
-    continuation on this mesh (what :func:`applies` False does), and ``say`` tells why."""
+    continuation on this mesh (what :func:`applies` False does), and ``say`` tells why; the
+    iterations reported are then the direct path's, the wall time includes the failed try."""
     start = time.perf_counter()
     coarse = coarse_scene(scene)
     fine_start = problem.u.x.array.copy()
