@@ -158,7 +158,12 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
                 raise SolverError(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
-                                  f"Pa of {goal:.4g} Pa: {err}") from None
+                                  f"Pa of {goal:.4g} Pa: {err} Softer asperities than P0 = "
+                                  f"{done:.4g} Pa are out of reach of this scene on this mesh (on "
+                                  f"the full width the outermost lands' edge contact, where the air "
+                                  f"film sits at its floor, stops the path, and finer land edges "
+                                  f"stop it sooner: README, stress test). Use a stiffer "
+                                  f"contact.compliance.") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target

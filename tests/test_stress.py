@@ -115,6 +115,48 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     assert problem.c["P0"].value == pytest.approx(100.0)
 
 
+class _FailingSolver:
+    """A stand-in for SteadySolver whose every solve fails (for the paths' give-up messages)."""
+
+    def __init__(self):
+        self.snes, self.tries = self, 0
+
+    def getConvergedReason(self):
+        return -5
+
+    def getIterationNumber(self):
+        return 4
+
+    def getLinearSolveIterations(self):
+        return 4
+
+    def solve(self, what, **_):
+        from solver.nonlinear import SolverError
+        self.tries += 1
+        raise SolverError(f"{what} stalled (test).")
+
+
+def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
+    """The compliance path retries with shrinking ratios, then says which P0 it reached, that
+    softer asperities are out of reach and what to do; the state is the last converged one."""
+    from solver import compat, continuation
+    from solver.mesh import build_domain
+    from solver.nonlinear import SolverError
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "contact.compliance=100 Pa"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    before = compat.petsc_vec(problem.u).copy()
+    solver = _FailingSolver()
+    with pytest.raises(SolverError, match=r"stopped at P0 = 1e\+05 Pa of 100 Pa: .* stalled \(test\)\. "
+                       r"Softer asperities than P0 = 1e\+05 Pa are out of reach .* stiffer contact\.compliance"):
+        continuation._compliance(problem, solver, 100.0, [])
+    assert solver.tries > 3  # retried closer before giving up
+    diff = compat.petsc_vec(problem.u).copy()
+    diff.axpy(-1.0, before)
+    assert diff.norm() == 0.0
+
+
 @pytest.mark.parametrize("stall", [True, False], ids=["stall test on", "stall test off"])
 def test_stall_test_stops_a_creeping_newton_step(stall):
     """A Newton iteration made to creep (the full step damped to 5 %: ||F|| falls about 5 % per
