@@ -13,7 +13,7 @@ import time
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
-from solver.nonlinear import VI_PREFIX, SolveInfo, SolverError, SteadySolver
+from solver.nonlinear import VI_PREFIX, OutOfReach, SolveInfo, SolverError, SteadySolver
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
@@ -157,13 +157,15 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
             _restore(problem, state)
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
-                raise SolverError(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
-                                  f"Pa of {goal:.4g} Pa: {err} Softer asperities than P0 = "
+                what = str(err).split(" Try ")[0]  # its advice (a finer mesh) does not hold here
+                raise OutOfReach(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
+                                  f"Pa of {goal:.4g} Pa: {what} Softer asperities than P0 = "
                                   f"{done:.4g} Pa are out of reach of this scene on this mesh (on "
                                   f"the full width the outermost lands' edge contact, where the air "
                                   f"film sits at its floor, stops the path, and finer land edges "
                                   f"stop it sooner: README, stress test). Use a stiffer "
-                                  f"contact.compliance.") from None
+                                  f"contact.compliance (-{solver.prefix}snes_monitor shows the "
+                                  f"Newton steps).") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target

@@ -51,6 +51,11 @@ class SolverError(RuntimeError):
     """A nonlinear solve that did not converge (the message says why and what to try)."""
 
 
+class OutOfReach(SolverError):
+    """A continuation that gave up short of the scene's value of a parameter: the scene lies
+    beyond what the path reaches (on a finer mesh, too, where that was measured)."""
+
+
 @dataclass
 class SolveInfo:
     converged: bool

@@ -7,7 +7,7 @@ from mpi4py import MPI
 
 from solver import sequencing
 from solver.mesh import build_domain, geometry_params
-from solver.nonlinear import SolverError
+from solver.nonlinear import OutOfReach, SolverError
 from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
 from solver.scene import load_scene
@@ -99,3 +99,17 @@ def test_failed_finish_falls_back_to_the_direct_solve(direct, monkeypatch, capsy
     assert seq["traction_ratio"] == pytest.approx(direct["traction_ratio"], rel=1e-9)
     if MPI.COMM_WORLD.rank == 0:
         assert "Solving on the scene's mesh from rest instead" in capsys.readouterr().out
+
+
+def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
+    """The soft-asperity path's give-up is final: the direct path on the finer mesh reaches less
+    far (full-width P0 = 100 Pa: 5.5 kPa coarse, 54 kPa direct), so no fallback runs."""
+    from solver import continuation
+
+    def give_up(problem, scene, **_):
+        raise OutOfReach("compliance continuation at full speed stopped at P0 = 5527 Pa (test).")
+    monkeypatch.setattr(continuation, "solve", give_up)
+    scene = load_scene(None, NARROW + ["numerics.coarse_mesh=on"])
+    with pytest.raises(OutOfReach, match=r"^on the coarse mesh of the mesh sequencing: .*5527 Pa"):
+        solve_steady(scene, MPI.COMM_WORLD)
+    assert "from rest instead" not in capsys.readouterr().out

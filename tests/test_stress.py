@@ -118,6 +118,8 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
 class _FailingSolver:
     """A stand-in for SteadySolver whose every solve fails (for the paths' give-up messages)."""
 
+    prefix = "steady_"
+
     def __init__(self):
         self.snes, self.tries = self, 0
 
@@ -133,7 +135,7 @@ class _FailingSolver:
     def solve(self, what, **_):
         from solver.nonlinear import SolverError
         self.tries += 1
-        raise SolverError(f"{what} stalled (test).")
+        raise SolverError(f"{what} stalled (test). Try a finer mesh.")
 
 
 def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
@@ -149,9 +151,10 @@ def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
     before = compat.petsc_vec(problem.u).copy()
     solver = _FailingSolver()
     with pytest.raises(SolverError, match=r"stopped at P0 = 1e\+05 Pa of 100 Pa: .* stalled \(test\)\. "
-                       r"Softer asperities than P0 = 1e\+05 Pa are out of reach .* stiffer contact\.compliance"):
+                       r"Softer asperities than P0 = 1e\+05 Pa are out of reach .* stiffer contact\.compliance") as err:
         continuation._compliance(problem, solver, 100.0, [])
     assert solver.tries > 3  # retried closer before giving up
+    assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for this path
     diff = compat.petsc_vec(problem.u).copy()
     diff.axpy(-1.0, before)
     assert diff.norm() == 0.0
