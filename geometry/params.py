@@ -52,7 +52,6 @@ def _check_sizes(p, land_width, groove_width):
                  f"must be >= h_land_edge = {p.h_land_edge:g} m")
     _require(p.h_land >= p.h_land_edge, "h_land", p.h_land,
              f"must be >= h_land_edge = {p.h_land_edge:g} m")
-    shortest = min(p.wrap_start, p.wrap_end - p.wrap_start, p.length - p.wrap_end)
     if p.h_groove_edge is not None:
         _check_positive(p, ("h_groove_edge",))
         if groove_width is not None:
@@ -60,6 +59,7 @@ def _check_sizes(p, land_width, groove_width):
                      f"must be <= groove_width/2 = {0.5 * groove_width:g} m")
             _require(p.h_groove >= p.h_groove_edge, "h_groove", p.h_groove,
                      f"must be >= h_groove_edge = {p.h_groove_edge:g} m")
+    shortest = min(p.wrap_start, p.wrap_end - p.wrap_start, p.length - p.wrap_end)
     lines = ["h_wrap_line"]
     if p.h_wrap_exit is not None:
         _check_positive(p, ("h_wrap_exit",))

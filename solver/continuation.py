@@ -157,9 +157,9 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
             _restore(problem, state)
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
-                what = str(err).split(" Try ")[0]  # its advice (a finer mesh) does not hold here
+                # err's own advice (a finer mesh) does not hold here: only its diagnosis
                 raise OutOfReach(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
-                                  f"Pa of {goal:.4g} Pa: {what} Softer asperities than P0 = "
+                                  f"Pa of {goal:.4g} Pa: {err.diagnosis} Softer asperities than P0 = "
                                   f"{done:.4g} Pa are out of reach of this scene on this mesh (on "
                                   f"the full width the outermost lands' edge contact, where the air "
                                   f"film sits at its floor, stops the path, and finer land edges "

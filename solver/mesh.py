@@ -71,8 +71,8 @@ def wrap_exit_size(scene: Scene) -> float:
 def geometry_params(scene: Scene):
     """The geometry parameters of a scene (full-width or single-land cell)."""
     t, r, n = scene.tape, scene.roller, scene.numerics
-    sizes = dict(h_land_edge=n.h_land_edge, h_groove_edge=n.h_groove_edge, h_land=n.h_land, h_groove=n.h_groove,
-                 h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,
+    sizes = dict(h_land_edge=n.h_land_edge, h_groove_edge=n.h_groove_edge, h_land=n.h_land,
+                 h_groove=n.h_groove, h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,
                  h_free=n.h_free, growth=n.growth)
     if scene.analysis.domain == "single-land":
         return SingleLandGeometry(length=t.length, land_width=r.land_width, groove_width=r.groove_width,

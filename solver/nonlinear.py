@@ -48,7 +48,14 @@ STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
 
 
 class SolverError(RuntimeError):
-    """A nonlinear solve that did not converge (the message says why and what to try)."""
+    """A nonlinear solve that did not converge (the message says why and what to try).
+
+    ``diagnosis`` is the why alone, for a caller that gives its own advice (default: the
+    whole message)."""
+
+    def __init__(self, message: str, diagnosis: str | None = None):
+        super().__init__(message)
+        self.diagnosis = message if diagnosis is None else diagnosis
 
 
 class OutOfReach(SolverError):
@@ -207,15 +214,17 @@ class SteadySolver:
                          self.snes.getLinearSolveIterations(), wall)
         if reason == STALLED and self._stall:
             h = self._history
+            why = (f"{what} stalled: the residual norm went {h[-1 - STALL_WINDOW]:.3g} -> "
+                   f"{h[-1]:.3g} over the last {STALL_WINDOW} of {info.newton_iterations} Newton "
+                   f"iterations (less than a factor {1 / STALL_FACTOR:g}).")
             raise SolverError(
-                f"{what} stalled: the residual norm went {h[-1 - STALL_WINDOW]:.3g} -> {h[-1]:.3g} "
-                f"over the last {STALL_WINDOW} of {info.newton_iterations} Newton iterations (less "
-                f"than a factor {1 / STALL_FACTOR:g}). Try -{self.prefix}snes_monitor to watch it, "
-                f"or a finer mesh at the land edges (numerics.h_land_edge) and the wrap lines.")
+                f"{why} Try -{self.prefix}snes_monitor to watch it, or a finer mesh at the land "
+                f"edges (numerics.h_land_edge) and the wrap lines.", why)
         if not info.converged:
+            why = (f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
+                   f"{info.newton_iterations} Newton iterations.")
             raise SolverError(
-                f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
-                f"{info.newton_iterations} Newton iterations. Try -{self.prefix}snes_monitor to watch "
-                f"it, more iterations (numerics.max_it), a stiffer contact.compliance, or a finer "
-                f"mesh at the land edges (numerics.h_land_edge).")
+                f"{why} Try -{self.prefix}snes_monitor to watch it, more iterations "
+                f"(numerics.max_it), a stiffer contact.compliance, or a finer mesh at the land "
+                f"edges (numerics.h_land_edge).", why)
         return info

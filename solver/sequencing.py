@@ -165,7 +165,7 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     Not after OutOfReach (the compliance path), which is raised: the direct path reaches less far."""
     start = time.perf_counter()
     coarse = coarse_scene(scene)
-    fine_start = problem.u.x.array.copy()
+    fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
     try:
         c_problem = TapeProblem(build_domain(geometry_params(coarse), problem.domain.comm), coarse)
         c_problem.initial_guess()

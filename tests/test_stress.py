@@ -115,27 +115,38 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     assert problem.c["P0"].value == pytest.approx(100.0)
 
 
-class _FailingSolver:
-    """A stand-in for SteadySolver whose every solve fails (for the paths' give-up messages)."""
-
+class _StandIn:
+    """The part of SteadySolver a continuation path reads after a failed try: its prefix and,
+    through ``snes``, the reason and the iteration counts (``iterations`` each)."""
     prefix = "steady_"
+    iterations = 3
 
-    def __init__(self):
-        self.snes, self.tries = self, 0
+    @property
+    def snes(self):
+        return self
 
     def getConvergedReason(self):
         return -5
 
     def getIterationNumber(self):
-        return 4
+        return self.iterations
 
     def getLinearSolveIterations(self):
-        return 4
+        return self.iterations
+
+
+class _FailingSolver(_StandIn):
+    """A stand-in for SteadySolver whose every solve fails (for the paths' give-up messages)."""
+    iterations = 4
+
+    def __init__(self):
+        self.tries = 0
 
     def solve(self, what, **_):
         from solver.nonlinear import SolverError
         self.tries += 1
-        raise SolverError(f"{what} stalled (test). Try a finer mesh.")
+        why = f"{what} stalled (test)."
+        raise SolverError(f"{why} Try a finer mesh.", why)
 
 
 def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
@@ -190,7 +201,7 @@ def test_stall_test_stops_a_creeping_newton_step(stall):
     assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
 
 
-class _ReachSolver:
+class _ReachSolver(_StandIn):
     """A stand-in for SteadySolver on the speed path: a step converges when it raises the
     speed fraction by at most ``reach`` times the last converged one and, to the full speed,
     only from ``last`` or closer; it fails otherwise."""
@@ -198,16 +209,6 @@ class _ReachSolver:
     def __init__(self, problem, reach, last):
         self.problem, self.reach, self.last = problem, reach, last
         self.done, self.tried = 0.0, []
-        self.snes = self  # _rejected reads the iteration counts from here
-
-    def getConvergedReason(self):
-        return -5
-
-    def getIterationNumber(self):
-        return 3
-
-    def getLinearSolveIterations(self):
-        return 3
 
     def solve(self, what, **_):
         from solver.nonlinear import SolveInfo, SolverError
