@@ -13,7 +13,8 @@ import time
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
-from solver.nonlinear import VI_PREFIX, OutOfReach, SolveInfo, SolverError, SteadySolver
+from solver.nonlinear import (DRY_PREFIX, VI_PREFIX, NotPhysical, OutOfReach, SolveInfo,
+                              SolverError, SteadySolver)
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
@@ -37,15 +38,15 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     ``problem.retarget(scene)``: start_fraction = V_previous / V), the dry solve is skipped and
     the speed ramp begins there. 0 (the default) starts from rest as before. ``loose``: the
     final state is a starting point too (a coarse mesh's, solver.sequencing), solved to
-    STEP_RTOL like the intermediate ones."""
+    STEP_RTOL like the intermediate ones, and its pressure is not checked for vacuum (the
+    state on the scene's mesh is)."""
     n = scene.numerics
     if problem.rigid and n.rigid_vi and problem.with_air:
         raise ValueError("numerics.rigid_vi = true: the VI is available for dry contact only "
                          "(speed 0); use the penalty rigid model with air")
     if not 0.0 <= start_fraction <= 1.0 or (start_fraction > 0 and not problem.with_air):
         raise ValueError(f"start_fraction = {start_fraction:g}: must be in [0, 1], and 0 without air")
-    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
-    steps, rejected = [], []
+    steps, rejected, solver = [], [], None
     soft = (problem.with_air and not problem.rigid and start_fraction == 0.0
             and scene.contact.compliance < STIFF_COMPLIANCE)
     if soft:
@@ -53,8 +54,9 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     try:
         if start_fraction == 0.0:
             problem.set_speed(0.0)
-            steps = _dry(problem, solver, n, final=not problem.with_air and not loose)
+            steps = dry(problem, n, final=not problem.with_air and not loose)
         if problem.with_air:
+            solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
             at = (f" at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
                   f"contact.compliance = {scene.contact.compliance:g} Pa)") if soft else ""
             steps += _speed(problem, solver, scene, start_fraction, rejected,
@@ -63,14 +65,34 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
             steps += _compliance(problem, solver, scene.contact.compliance, rejected, final=not loose)
     finally:
         problem.set_compliance(scene.contact.compliance)  # also after a failure
-        solver.destroy()
-    if problem.with_air:
+        if solver is not None:
+            solver.destroy()
+    if problem.with_air and not loose:  # a starting point need not be physical, the end must
         check_pressure(problem)
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
                      sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
                      rejected_steps=len(rejected))
+
+
+def dry(problem, n, final: bool) -> list[SolveInfo]:
+    """The dry contact at rest from the problem's current deflection, by Newton with LDL^T
+    (options prefix DRY_PREFIX). With air it is solved on the deflection alone
+    (:meth:`TapeProblem.deflection_problem`: at rest the air pressure is ambient, so pressure
+    unknowns would only cost factorisation time) and carried back with the ambient pressure."""
+    target = problem.deflection_problem()
+    if problem.with_air:
+        problem.sync()
+        target.u.interpolate(problem.w)
+    solver = SteadySolver(target, rtol=n.rtol, max_it=n.max_it, prefix=DRY_PREFIX, symmetric=True)
+    try:
+        steps = _dry(target, solver, n, final)
+    finally:
+        solver.destroy()
+    if problem.with_air:
+        problem.take_deflection(target)
+    return steps
 
 
 def _dry(problem, solver, n, final: bool) -> list[SolveInfo]:
@@ -200,7 +222,7 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
-        raise SolverError(
+        raise NotPhysical(
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
             f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "

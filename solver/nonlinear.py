@@ -35,6 +35,12 @@ VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("
                "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic",
                "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 VI_PREFIX = "rigid_"
+# The dry contact at rest (the deflection alone: every path starts with it, and a scene at rest
+# is nothing else) has a symmetric Jacobian (plate, membrane, contact stiffness; the supports'
+# rows and columns eliminated): MUMPS's LDL^T needs half the storage and a third to a quarter of
+# the LU's operations (3.9e9 against 1.8e10 for the sequencing's coarse (w, p) system).
+DRY_PREFIX = "dry_"
+DRY_DEFAULTS = {**NEWTON_DEFAULTS, "redistribute_pc_type": "cholesky"}
 
 
 # A continuation step whose residual norm fell by less than STALL_FACTOR over STALL_WINDOW Newton
@@ -61,6 +67,11 @@ class SolverError(RuntimeError):
 class OutOfReach(SolverError):
     """A continuation that gave up short of the scene's value of a parameter: the scene lies
     beyond what the path reaches (on a finer mesh, too, where that was measured)."""
+
+
+class NotPhysical(SolverError):
+    """A converged state that is not a solution of the physics (air pressure at vacuum): the
+    same discrete problem solved along another path converges to the same state."""
 
 
 @dataclass
@@ -94,15 +105,19 @@ class SteadySolver:
     unknown ``w`` and, for a VI, ``bounds(vec)``."""
 
     def __init__(self, problem, rtol: float = 1e-9, max_it: int = 50, prefix: str = PREFIX,
-                 vi: bool = False):
+                 vi: bool = False, symmetric: bool = False):
+        """``symmetric``: the Jacobian is symmetric (the dry contact: DRY_DEFAULTS, LDL^T)."""
         self.problem, self.prefix = problem, prefix
         comm = problem.domain.comm
-        defaults = dict(VI_DEFAULTS if vi else NEWTON_DEFAULTS, snes_rtol=rtol, snes_max_it=max_it)
-        set_default_options(prefix, defaults)
+        kind = VI_DEFAULTS if vi else DRY_DEFAULTS if symmetric else NEWTON_DEFAULTS
+        set_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it))
         self.b = fem_petsc.create_vector(problem.residual)
         self.B = fem_petsc.create_matrix(problem.jacobian_bending)  # cells and interior facets
         self._bending_key = None
         self.A = self._bending_matrix().duplicate()  # the same nonzero structure, for the sum
+        if symmetric:
+            for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
+                self.A.setOption(option, True)
         self.x = self.b.duplicate()
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)

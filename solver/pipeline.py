@@ -14,7 +14,7 @@ from mpi4py import MPI
 from solver import compat, continuation, metrics, sequencing
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
-from solver.nonlinear import SolveInfo, SteadySolver
+from solver.nonlinear import SolveInfo
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -95,12 +95,7 @@ def dry_state(problem: TapeProblem, scene: Scene):
     """The static dry contact at rest (speed 0, ambient pressure) as local values of ``u``."""
     problem.initial_guess()
     problem.set_speed(0.0)
-    n = scene.numerics
-    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
-    try:
-        continuation._dry(problem, solver, n, final=True)
-    finally:
-        solver.destroy()
+    continuation.dry(problem, scene.numerics, final=True)
     return problem.u.x.array.copy()
 
 

@@ -303,6 +303,30 @@ class TapeProblem:
             form += c["air_scale"] * air
         return bending, form
 
+    # -- the dry companion -----------------------------------------------------------------
+    def deflection_problem(self) -> "TapeProblem":
+        """The same tape on the same mesh without the air film (the deflection alone), its
+        constants set to this problem's current values: at rest the air pressure is ambient, so
+        the dry contact needs no pressure unknowns (built once, kept for later calls)."""
+        if not self.with_air:
+            return self
+        if getattr(self, "_deflection", None) is None:
+            self._deflection = TapeProblem(self.domain, self.scene, air=False)
+        dry = self._deflection
+        dry.scene = self.scene  # after a retarget
+        for key, const in self.c.items():
+            dry.c[key].value = const.value
+        return dry
+
+    def take_deflection(self, dry: "TapeProblem") -> None:
+        """Set the state to ``dry``'s deflection (a problem of :meth:`deflection_problem`) with
+        the ambient air pressure everywhere, the exact pressure of a tape at rest."""
+        self.w.interpolate(dry.u)
+        self.u.x.array[self.w_map] = self.w.x.array
+        self.u.x.array[self.p_map] = 0.0
+        self.u.x.scatter_forward()
+        self.sync()
+
     # -- state ----------------------------------------------------------------------------
     def initial_guess(self):
         """Flat tape resting on the asperities (or on the rigid lands) inside the wrap."""

@@ -121,9 +121,10 @@ def test_bad_input_exits_nonzero_with_named_parameter(args, words, tmp_path):
 
 def test_failed_solve_writes_no_results(tmp_path):
     (tmp_path / "summary.json").write_text('{"converged": true}')  # a stale result
-    proc = run([*COARSE, "--out", str(tmp_path), "-steady_snes_max_it", "1"], ranks=2)
+    # a scene at rest is the dry contact alone, whose solver has the prefix dry_
+    proc = run([*COARSE, "--out", str(tmp_path), "-dry_snes_max_it", "1"], ranks=2)
     assert proc.returncode == 3
-    assert "DIVERGED" in proc.stderr and "steady_snes_monitor" in proc.stderr
+    assert "DIVERGED" in proc.stderr and "dry_snes_monitor" in proc.stderr
     assert not (tmp_path / "summary.json").exists()
     assert not (tmp_path / "fields.xdmf").exists()
 

@@ -1,13 +1,15 @@
 """Mesh sequencing (solver.sequencing): the exact transfer of Lagrange fields between tensor-product
-meshes, when it applies, and a sequenced solve against the direct one."""
+meshes, when it applies, and a sequenced solve against the direct one; the dry contact on the
+deflection alone against the mixed space."""
 import numpy as np
 import pytest
 from dolfinx import fem
 from mpi4py import MPI
+from petsc4py import PETSc
 
-from solver import sequencing
+from solver import continuation, sequencing
 from solver.mesh import build_domain, geometry_params
-from solver.nonlinear import OutOfReach, SolverError
+from solver.nonlinear import DRY_PREFIX, NotPhysical, OutOfReach, SolverError, SteadySolver
 from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
 from solver.scene import load_scene
@@ -72,6 +74,30 @@ def test_when_it_applies(overrides, expected):
     assert sequencing.applies(load_scene(None, overrides)) == expected
 
 
+def test_dry_contact_is_solved_on_the_deflection_alone():
+    """continuation.dry on a problem with air solves the deflection alone (LDL^T, prefix dry_)
+    and gives the mixed (w, p) solve's state: w to solver tolerance, the ambient pressure."""
+    scene = load_scene(None, NARROW)
+    domain = build_domain(geometry_params(scene), MPI.COMM_WORLD)  # one mesh: the same dof layout
+    mixed, lean = TapeProblem(domain, scene), TapeProblem(domain, scene)
+    for problem in (mixed, lean):
+        problem.initial_guess()
+        problem.set_speed(0.0)
+    solver = SteadySolver(mixed, rtol=1e-10)
+    try:
+        solver.solve("dry contact on the mixed space")
+    finally:
+        solver.destroy()
+    continuation.dry(lean, lean.scene.numerics, final=True)
+    assert lean.deflection_problem().with_air is False
+    comm = MPI.COMM_WORLD
+    scale = comm.allreduce(float(np.abs(mixed.w.x.array).max()), op=MPI.MAX)
+    dw = comm.allreduce(float(np.abs(lean.w.x.array - mixed.w.x.array).max()), op=MPI.MAX)
+    dp = comm.allreduce(float(np.abs(mixed.p.x.array).max() + np.abs(lean.p.x.array).max()), op=MPI.MAX)
+    assert dw < 1e-8 * scale and dp < 1e-12
+    assert PETSc.Options().getString(DRY_PREFIX + "redistribute_pc_type") == "cholesky"
+
+
 @pytest.fixture(scope="module")
 def direct():
     return summary(solve_steady(load_scene(None, NARROW + ["numerics.coarse_mesh=off"]), MPI.COMM_WORLD))
@@ -111,5 +137,17 @@ def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
     monkeypatch.setattr(continuation, "solve", give_up)
     scene = load_scene(None, NARROW + ["numerics.coarse_mesh=on"])
     with pytest.raises(OutOfReach, match=r"^on the coarse mesh of the mesh sequencing: .*5527 Pa"):
+        solve_steady(scene, MPI.COMM_WORLD)
+    assert "from rest instead" not in capsys.readouterr().out
+
+
+def test_vacuum_on_the_scene_mesh_is_not_retried(monkeypatch, capsys):
+    """A state converged on the scene's mesh with the pressure at vacuum is final: the direct
+    path solves the same discrete problem and would end there too, minutes later."""
+    def vacuum(problem, scene):
+        raise NotPhysical("the converged air pressure is -3.1e+04 Pa <= 0 (test).")
+    monkeypatch.setattr(sequencing, "_finish", vacuum)
+    scene = load_scene(None, NARROW + ["numerics.coarse_mesh=on"])
+    with pytest.raises(NotPhysical, match="<= 0"):
         solve_steady(scene, MPI.COMM_WORLD)
     assert "from rest instead" not in capsys.readouterr().out
