@@ -13,8 +13,8 @@ import time
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
-from solver.nonlinear import (DRY_PREFIX, VI_PREFIX, NotPhysical, OutOfReach, SolveInfo,
-                              SolverError, SteadySolver)
+from solver.nonlinear import (DRY_PREFIX, VI_PREFIX, OutOfReach, SolveInfo, SolverError,
+                              SteadySolver)
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
@@ -147,8 +147,16 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                 ratio = (target / done) ** 0.5
                 target = min(1.0, done * ratio)
             if target < MIN_SPEED or ratio < 1.01:
-                raise SolverError(f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} "
-                                  f"m/s of {speed:.4g} m/s: {err}") from None
+                exit_um = wrap_exit_size(problem.scene) * 1e6
+                raise SolverError(
+                    f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "
+                    f"{speed:.4g} m/s: {err.diagnosis} Try a finer wrap exit, numerics.h_wrap_exit "
+                    f"= {exit_um / 2:g} um (now {exit_um:g} um: at high speed and low tension the "
+                    f"exit's pressure spike stops the ramp; the full width at 10 m/s and 0.1 N "
+                    f"converges with 12.5 um and stalls with 25 um), a finer mesh at the land edges "
+                    f"(numerics.h_land_edge) and the wrap lines, or -{solver.prefix}snes_monitor "
+                    f"to watch it.", f"speed continuation{at} stopped at Vt + Vr = "
+                    f"{done * speed:.4g} m/s of {speed:.4g} m/s: {err.diagnosis}") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target
@@ -222,7 +230,7 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
-        raise NotPhysical(
+        raise SolverError(
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
             f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "

@@ -69,11 +69,6 @@ class OutOfReach(SolverError):
     beyond what the path reaches (on a finer mesh, too, where that was measured)."""
 
 
-class NotPhysical(SolverError):
-    """A converged state that is not a solution of the physics (air pressure at vacuum): the
-    same discrete problem solved along another path converges to the same state."""
-
-
 @dataclass
 class SolveInfo:
     converged: bool

@@ -110,6 +110,7 @@ class TapeProblem:
         self.jacobian_state = fem.form(_pinned(ufl.derivative(rest, self.u, du), degrees))
         p_post = self.p if self.with_air else None
         self.shell_residual_ufl = self._residual(self.w, p_post, ufl.TestFunction(self.V), None)
+        self._deflection = None  # the dry companion, built on first use
 
     def _spaces(self, mesh) -> None:
         degree = self.scene.numerics.degree
@@ -304,13 +305,13 @@ class TapeProblem:
         return bending, form
 
     # -- the dry companion -----------------------------------------------------------------
-    def deflection_problem(self) -> "TapeProblem":
+    def deflection_problem(self) -> TapeProblem:
         """The same tape on the same mesh without the air film (the deflection alone), its
         constants set to this problem's current values: at rest the air pressure is ambient, so
         the dry contact needs no pressure unknowns (built once, kept for later calls)."""
         if not self.with_air:
             return self
-        if getattr(self, "_deflection", None) is None:
+        if self._deflection is None:
             self._deflection = TapeProblem(self.domain, self.scene, air=False)
         dry = self._deflection
         dry.scene = self.scene  # after a retarget
@@ -318,7 +319,7 @@ class TapeProblem:
             dry.c[key].value = const.value
         return dry
 
-    def take_deflection(self, dry: "TapeProblem") -> None:
+    def take_deflection(self, dry: TapeProblem) -> None:
         """Set the state to ``dry``'s deflection (a problem of :meth:`deflection_problem`) with
         the ambient air pressure everywhere, the exact pressure of a tape at rest."""
         self.w.interpolate(dry.u)

@@ -18,7 +18,7 @@ from geometry import mesh_counts
 from solver import continuation
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import EXIT_CELLS, build_domain, geometry_params, wrap_exit_size
-from solver.nonlinear import NotPhysical, OutOfReach, SolveInfo, SolverError, SteadySolver
+from solver.nonlinear import OutOfReach, SolveInfo, SolverError, SteadySolver
 from solver.problem import TapeProblem
 from solver.refinement import scaled_sizes
 from solver.scene import Scene, build_scene
@@ -163,9 +163,9 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     continuation on this mesh (what :func:`applies` False does), and ``say`` tells why; the
     iterations reported are then the direct path's, the wall time includes the failed try.
     Not after OutOfReach (the compliance path), which is raised: the direct path reaches less
-    far; nor after NotPhysical (vacuum in the state Newton converged to on this mesh), raised
-    too: the direct path solves the same discrete problem (full width at 10 m/s and 0.1 N with
-    25 um exit cells: -3.1e4 Pa at the exit's tape-edge corner)."""
+    far. After a state at vacuum on this mesh it does retry: near an under-resolved exit the
+    discrete problem can have a second, spurious solution that one Newton path reaches and
+    another does not (README, stress test)."""
     start = time.perf_counter()
     coarse = coarse_scene(scene)
     fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
@@ -180,8 +180,6 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
         # the soft-asperity path on the full width: the finer mesh stops sooner (P0 = 100 Pa on
         # the default scene: 5.5 kPa on the coarse mesh, 54 kPa on the direct path)
         raise OutOfReach(f"on the coarse mesh of the mesh sequencing: {err}") from None
-    except NotPhysical:
-        raise
     except SolverError as err:
         say(f"mesh sequencing: {err} Solving on the scene's mesh from rest instead.")
         problem.u.x.array[:] = fine_start

@@ -9,7 +9,7 @@ from petsc4py import PETSc
 
 from solver import continuation, sequencing
 from solver.mesh import build_domain, geometry_params
-from solver.nonlinear import DRY_PREFIX, NotPhysical, OutOfReach, SolverError, SteadySolver
+from solver.nonlinear import DRY_PREFIX, OutOfReach, SolverError, SteadySolver
 from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
 from solver.scene import load_scene
@@ -140,14 +140,3 @@ def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
         solve_steady(scene, MPI.COMM_WORLD)
     assert "from rest instead" not in capsys.readouterr().out
 
-
-def test_vacuum_on_the_scene_mesh_is_not_retried(monkeypatch, capsys):
-    """A state converged on the scene's mesh with the pressure at vacuum is final: the direct
-    path solves the same discrete problem and would end there too, minutes later."""
-    def vacuum(problem, scene):
-        raise NotPhysical("the converged air pressure is -3.1e+04 Pa <= 0 (test).")
-    monkeypatch.setattr(sequencing, "_finish", vacuum)
-    scene = load_scene(None, NARROW + ["numerics.coarse_mesh=on"])
-    with pytest.raises(NotPhysical, match="<= 0"):
-        solve_steady(scene, MPI.COMM_WORLD)
-    assert "from rest instead" not in capsys.readouterr().out

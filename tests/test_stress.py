@@ -171,6 +171,23 @@ def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
     assert diff.norm() == 0.0
 
 
+def test_speed_path_that_gives_up_names_the_wrap_exit():
+    """The speed path's give-up says where it stopped and, first, what fixed the stalls measured
+    at high speed and low tension: a finer wrap exit (half the present size)."""
+    from solver import continuation
+    from solver.mesh import build_domain, wrap_exit_size
+    from solver.nonlinear import SolverError
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    half = wrap_exit_size(scene) * 1e6 / 2
+    with pytest.raises(SolverError, match=rf"stopped at Vt \+ Vr = 0 m/s of .* stalled \(test\)\. Try "
+                       rf"a finer wrap exit, numerics\.h_wrap_exit = {half:g} um") as err:
+        continuation._speed(problem, _FailingSolver(), scene, rejected=[])
+    assert "Try a finer mesh" not in str(err.value)  # the step's own advice is replaced
+
+
 @pytest.mark.parametrize("stall", [True, False], ids=["stall test on", "stall test off"])
 def test_stall_test_stops_a_creeping_newton_step(stall):
     """A Newton iteration made to creep (the full step damped to 5 %: ||F|| falls about 5 % per

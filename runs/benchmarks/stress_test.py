@@ -21,7 +21,7 @@ continuation steps, wall time, force-balance residual, traction ratio, flying he
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
-_part3 and _part4 (.txt, .csv).
+_part3, _part4 and _part5_full_width (.txt, .csv).
 """
 from __future__ import annotations
 
@@ -117,6 +117,9 @@ def full_width_cases() -> list[Case]:
     """The default full-width scene ((300, 500) um, 0.7 N, 6 m/s) at the envelope's ends."""
     return [Case("full-width", label, overrides, scene=None) for label, overrides in (
         ("10 m/s, 0.1 N", ("operation.tape_speed=10 m/s", "operation.tension=0.1 N")),
+        # the same with the wrap exit refined, which the failure's message asks for
+        ("10 m/s, 0.1 N, exit 12.5 um", ("operation.tape_speed=10 m/s", "operation.tension=0.1 N",
+                                         "numerics.h_wrap_exit=12.5 um")),
         ("0.5 m/s, 1 N", ("operation.tape_speed=0.5 m/s", "operation.tension=1 N")),
         ("6 m/s, P0 100 Pa", ("contact.compliance=100 Pa",)),
     )]
