@@ -148,15 +148,14 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                 target = min(1.0, done * ratio)
             if target < MIN_SPEED or ratio < 1.01:
                 exit_um = wrap_exit_size(problem.scene) * 1e6
+                why = (f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "
+                       f"{speed:.4g} m/s: {err.diagnosis}")
                 raise SolverError(
-                    f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "
-                    f"{speed:.4g} m/s: {err.diagnosis} Try a finer wrap exit, numerics.h_wrap_exit "
-                    f"= {exit_um / 2:g} um (now {exit_um:g} um: at high speed and low tension the "
-                    f"exit's pressure spike stops the ramp; the full width at 10 m/s and 0.1 N "
-                    f"converges with 12.5 um and stalls with 25 um), a finer mesh at the land edges "
-                    f"(numerics.h_land_edge) and the wrap lines, or -{solver.prefix}snes_monitor "
-                    f"to watch it.", f"speed continuation{at} stopped at Vt + Vr = "
-                    f"{done * speed:.4g} m/s of {speed:.4g} m/s: {err.diagnosis}") from None
+                    f"{why} Try a finer wrap exit, numerics.h_wrap_exit = {exit_um / 2:g} um (now "
+                    f"{exit_um:g} um: at high speed and low tension the exit's pressure spike stops "
+                    f"the ramp; the full width at 10 m/s and 0.1 N converges with 12.5 um and stalls "
+                    f"with 25 um), a finer mesh at the land edges (numerics.h_land_edge) and the "
+                    f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target

@@ -37,8 +37,8 @@ VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("
 VI_PREFIX = "rigid_"
 # The dry contact at rest (the deflection alone: every path starts with it, and a scene at rest
 # is nothing else) has a symmetric Jacobian (plate, membrane, contact stiffness; the supports'
-# rows and columns eliminated): MUMPS's LDL^T needs half the storage and a third to a quarter of
-# the LU's operations (3.9e9 against 1.8e10 for the sequencing's coarse (w, p) system).
+# rows and columns eliminated): MUMPS LDL^T, 3.9e9 operations per factorisation on the
+# sequencing's coarse mesh, against 1.8e10 for the LU of the (w, p) system it replaced there.
 DRY_PREFIX = "dry_"
 DRY_DEFAULTS = {**NEWTON_DEFAULTS, "redistribute_pc_type": "cholesky"}
 

@@ -130,8 +130,6 @@ def test_failed_finish_falls_back_to_the_direct_solve(direct, monkeypatch, capsy
 def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
     """The soft-asperity path's give-up is final: the direct path on the finer mesh reaches less
     far (full-width P0 = 100 Pa: 5.5 kPa coarse, 54 kPa direct), so no fallback runs."""
-    from solver import continuation
-
     def give_up(problem, scene, **_):
         raise OutOfReach("compliance continuation at full speed stopped at P0 = 5527 Pa (test).")
     monkeypatch.setattr(continuation, "solve", give_up)
@@ -139,4 +137,3 @@ def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
     with pytest.raises(OutOfReach, match=r"^on the coarse mesh of the mesh sequencing: .*5527 Pa"):
         solve_steady(scene, MPI.COMM_WORLD)
     assert "from rest instead" not in capsys.readouterr().out
-
