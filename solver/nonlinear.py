@@ -95,6 +95,22 @@ def set_default_options(prefix: str, defaults: dict) -> None:
             opts[prefix + key] = value
 
 
+def lift(b, jacobians, bcs, x, work) -> None:
+    """Newton's lifting of the Dirichlet values into the residual ``b``: b += J (g - x) over the
+    Dirichlet columns, for each Jacobian form in ``jacobians``. It is zero, and skipped, when
+    ``x`` already takes the values g there (every iterate after the first, and every start that
+    honours the BCs): on the default scene the lifting visits every groove cell (their pressures
+    are all Dirichlet dofs) and cost as much as a third of a matrix assembly per residual.
+    ``work`` is a vector of b's layout."""
+    with work.localForm() as local:
+        local.set(0.0)
+    fem_petsc.set_bc(work, bcs, x, 1.0)  # g - x on the owned Dirichlet rows, 0 elsewhere
+    if work.norm(PETSc.NormType.NORM_INFINITY) == 0.0:
+        return
+    for a in jacobians:
+        fem_petsc.apply_lifting(b, [a], [bcs], [x], -1.0)
+
+
 class SteadySolver:
     """Newton (or, with ``vi``, VI Newton) on a problem with ``residual``, ``jacobian``, ``bcs``,
     unknown ``w`` and, for a VI, ``bounds(vec)``."""
@@ -114,6 +130,7 @@ class SteadySolver:
             for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
                 self.A.setOption(option, True)
         self.x = self.b.duplicate()
+        self._offset = self.b.duplicate()
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._F, self.b)
@@ -140,8 +157,7 @@ class SteadySolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, p.residual)
-        for a in (p.jacobian_state, p.jacobian_bending):
-            fem_petsc.apply_lifting(b, [a], [p.bcs], [x], -1.0)
+        lift(b, (p.jacobian_state, p.jacobian_bending), p.bcs, x, self._offset)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, p.bcs, x, -1.0)
 
@@ -194,7 +210,7 @@ class SteadySolver:
     def destroy(self) -> None:
         """Free the PETSc objects (the factorisation, both matrices) now: the SNES holds this
         solver's callbacks, a reference cycle that Python's collector does not see into."""
-        for obj in (self.snes, self.A, self.B, self.b, self.x):
+        for obj in (self.snes, self.A, self.B, self.b, self.x, self._offset):
             obj.destroy()
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,

@@ -45,7 +45,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.nonlinear import NEWTON_DEFAULTS, SolverError, set_default_options
+from solver.nonlinear import NEWTON_DEFAULTS, SolverError, lift, set_default_options
 from solver.scene import Transient
 
 PREFIX = "transient_"
@@ -133,7 +133,7 @@ class TransientSolver:
         self.F, self.J = fem.form(residual), fem.form(jacobian)
         self.b = fem_petsc.create_vector(self.F)
         self.A = fem_petsc.create_matrix(self.J)
-        self.X, self.V = self.b.duplicate(), self.b.duplicate()
+        self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
         self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
         self.ts = self._make_ts(problem.domain.comm)
         self._steady_count, self.rate = 0, np.inf
@@ -207,7 +207,7 @@ class TransientSolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, self.F)
-        fem_petsc.apply_lifting(b, [self.J], [bcs], [x], -1.0)
+        lift(b, (self.J,), bcs, x, self._offset)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, bcs, x, -1.0)
 
