@@ -21,17 +21,21 @@ NEWTON_DEFAULTS = {
     "snes_atol": 1e-30,
     "snes_stol": 1e-12,
     "snes_max_it": 50,
-    # PCREDISTRIBUTE drops the rows that hold only a diagonal entry (the Dirichlet dofs: the known
-    # groove and edge pressures, the supports) with their columns, rebalances the rest over the
-    # ranks and factorises that with MUMPS: the mixed space's pattern couples every pressure dof
-    # to w, so LU on the full matrix pays for the known pressures too.
+    # solver.reduced.DropDiagonalRows drops the rows that hold only a diagonal entry (the
+    # Dirichlet dofs: the known groove and edge pressures, the supports) with their columns and
+    # factorises the rest with MUMPS: the mixed space's pattern couples every pressure dof to w,
+    # so LU on the full matrix pays for the known pressures too. It is PCREDISTRIBUTE without
+    # the rebalancing of rows over the ranks, whose submatrix extraction took 0.13 s a Newton
+    # step on the default scene on 2 ranks (docs/performance.md).
     "ksp_type": "preonly",
-    "pc_type": "redistribute",
-    "redistribute_ksp_type": "preonly",
-    "redistribute_pc_type": "lu",
-    "redistribute_pc_factor_mat_solver_type": "mumps",
+    "pc_type": "python",
+    "pc_python_type": "solver.reduced.DropDiagonalRows",
+    "reduced_ksp_type": "preonly",
+    "reduced_pc_type": "lu",
+    "reduced_pc_factor_mat_solver_type": "mumps",
 }
-VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items() if not k.startswith("redistribute_")},
+VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items()
+                  if not k.startswith(("reduced_", "pc_python_"))},
                "snes_type": "vinewtonrsls", "snes_linesearch_type": "basic",
                "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}
 VI_PREFIX = "rigid_"
@@ -40,7 +44,7 @@ VI_PREFIX = "rigid_"
 # rows and columns eliminated): MUMPS LDL^T, 3.9e9 operations per factorisation on the
 # sequencing's coarse mesh, against 1.8e10 for the LU of the (w, p) system it replaced there.
 DRY_PREFIX = "dry_"
-DRY_DEFAULTS = {**NEWTON_DEFAULTS, "redistribute_pc_type": "cholesky"}
+DRY_DEFAULTS = {**NEWTON_DEFAULTS, "reduced_pc_type": "cholesky"}
 
 
 # A continuation step whose residual norm fell by less than STALL_FACTOR over STALL_WINDOW Newton
@@ -228,7 +232,20 @@ class SteadySolver:
             self.snes.setTolerances(*saved)
             self._stall = False
 
+    def _linear_failure(self) -> str:
+        """The inner linear solve's failure (solver.reduced.DropDiagonalRows), if any."""
+        pc = self.snes.getKSP().getPC()
+        reason = getattr(pc.getPythonContext(), "failed", 0) if pc.getType() == "python" else 0
+        if reason >= 0:
+            return ""
+        names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
+        return (f" The linear solve failed first: KSP reason {reason} ({names.get(reason, '?')}) "
+                f"under -{self.prefix}reduced_.")
+
     def _solve(self, what: str) -> SolveInfo:
+        pc = self.snes.getKSP().getPC()
+        if pc.getType() == "python" and hasattr(pc.getPythonContext(), "failed"):
+            pc.getPythonContext().failed = 0
         compat.petsc_vec(self.problem.u).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)
@@ -248,7 +265,7 @@ class SteadySolver:
                 f"edges (numerics.h_land_edge) and the wrap lines.", why)
         if not info.converged:
             why = (f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
-                   f"{info.newton_iterations} Newton iterations.")
+                   f"{info.newton_iterations} Newton iterations.{self._linear_failure()}")
             raise SolverError(
                 f"{why} Try -{self.prefix}snes_monitor to watch it, more iterations "
                 f"(numerics.max_it), a stiffer contact.compliance, or a finer mesh at the land "

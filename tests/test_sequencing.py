@@ -95,7 +95,7 @@ def test_dry_contact_is_solved_on_the_deflection_alone():
     dw = comm.allreduce(float(np.abs(lean.w.x.array - mixed.w.x.array).max()), op=MPI.MAX)
     dp = comm.allreduce(float(np.abs(mixed.p.x.array).max() + np.abs(lean.p.x.array).max()), op=MPI.MAX)
     assert dw < 1e-8 * scale and dp < 1e-12
-    assert PETSc.Options().getString(DRY_PREFIX + "redistribute_pc_type") == "cholesky"
+    assert PETSc.Options().getString(DRY_PREFIX + "reduced_pc_type") == "cholesky"
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,75 @@
+"""solver.reduced.DropDiagonalRows, the steady solvers' default preconditioner: the same
+solution as LU on the whole matrix, and an inner failure that the solver's error names."""
+import pytest
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from solver import compat
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import SolverError, SteadySolver
+from solver.problem import TapeProblem
+from solver.reduced import diagonal_only_rows
+from solver.scene import load_scene
+
+COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+
+
+def _problem(extra=()):
+    scene = load_scene(None, COARSE + list(extra))
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    return problem
+
+
+def _ksp(A, prefix, options):
+    for key, value in options.items():
+        PETSc.Options()[prefix + key] = value
+    ksp = PETSc.KSP().create(A.comm)
+    ksp.setOptionsPrefix(prefix)
+    ksp.setOperators(A)
+    ksp.setFromOptions()
+    return ksp
+
+
+@pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"]], ids=["with air", "dry"])
+def test_same_solution_as_lu_on_the_whole_matrix(extra):
+    problem = _problem(extra)
+    solver = SteadySolver(problem, prefix="reduced_test_")
+    compat.petsc_vec(problem.u).copy(solver.x)
+    solver._J(solver.snes, solver.x, solver.A, solver.A)
+    A = solver.A
+    dropped = MPI.COMM_WORLD.allreduce(len(diagonal_only_rows(A)))
+    assert 0 < dropped < A.getSize()[0]
+    b = A.createVecLeft()
+    b.setRandom()
+    ys = []
+    for prefix, options in (("whole_", {"ksp_type": "preonly", "pc_type": "lu",
+                                        "pc_factor_mat_solver_type": "mumps"}),
+                            ("dropped_", {"ksp_type": "preonly", "pc_type": "python",
+                                          "pc_python_type": "solver.reduced.DropDiagonalRows",
+                                          "reduced_ksp_type": "preonly", "reduced_pc_type": "lu",
+                                          "reduced_pc_factor_mat_solver_type": "mumps"})):
+        ksp = _ksp(A, prefix, options)
+        y = b.duplicate()
+        for _ in range(2):  # a second factorisation on the same pattern (a later Newton step)
+            A.scale(2.0)
+            b.scale(2.0)
+            ksp.setOperators(A)
+            ksp.solve(b, y)
+        ys.append(y)
+        ksp.destroy()
+    ys[1].axpy(-1.0, ys[0])
+    assert ys[1].norm() <= 1e-8 * ys[0].norm()
+    solver.destroy()
+
+
+def test_inner_failure_is_named():
+    problem = _problem()
+    for key, value in {"reduced_ksp_type": "gmres", "reduced_ksp_max_it": 1,
+                       "reduced_pc_type": "none"}.items():
+        PETSc.Options()["failing_test_" + key] = value
+    solver = SteadySolver(problem, prefix="failing_test_")
+    with pytest.raises(SolverError, match=r"linear solve failed first: KSP reason -3 \(DIVERGED_(MAX_IT|ITS)\)"):
+        solver.solve("test solve")
+    solver.destroy()
