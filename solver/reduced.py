@@ -16,12 +16,13 @@ from petsc4py import PETSc
 
 def diagonal_only_rows(P: PETSc.Mat) -> np.ndarray:
     """Local indices of the owned rows whose only nonzero value is on the diagonal."""
-    r0, r1 = P.getOwnershipRange()
-    indptr, cols, vals = P.getValuesCSR()
-    rows = np.repeat(np.arange(r0, r1), np.diff(indptr))
-    coupled = np.zeros(r1 - r0, bool)
-    coupled[rows[(vals != 0.0) & (cols != rows)] - r0] = True
-    return np.flatnonzero(~coupled)
+    indptr, _, vals = P.getValuesCSR()
+    nonzero = np.concatenate(([0], np.cumsum(vals != 0.0, dtype=np.int64)))
+    per_row = nonzero[indptr[1:]] - nonzero[indptr[:-1]]  # nonzero values in each row
+    diagonal = P.getDiagonal()
+    off_diagonal = per_row - (diagonal.array_r != 0.0)
+    diagonal.destroy()
+    return np.flatnonzero(off_diagonal == 0)
 
 
 class DropDiagonalRows:

@@ -73,3 +73,23 @@ def test_inner_failure_is_named():
     with pytest.raises(SolverError, match=r"linear solve failed first: KSP reason -3 \(DIVERGED_(MAX_IT|ITS)\)"):
         solver.solve("test solve")
     solver.destroy()
+
+
+def test_diagonal_only_rows_by_value():
+    """Rows kept: any nonzero value off the diagonal. Dropped: only the diagonal is nonzero,
+    explicit zeros off it included (what dolfinx leaves in a Dirichlet row's pattern)."""
+    comm = MPI.COMM_WORLD
+    n_local = 4
+    A = PETSc.Mat().createAIJ(((n_local, None), (n_local, None)), nnz=3, comm=comm)
+    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+    r0, _ = A.getOwnershipRange()
+    n = A.getSize()[0]
+    A.setValue(r0, r0, 1.0)                                   # diagonal only: dropped
+    A.setValue(r0 + 1, r0 + 1, 2.0)
+    A.setValue(r0 + 1, (r0 + 2) % n, 0.0)                     # explicit zero: dropped
+    A.setValue(r0 + 2, r0 + 2, 3.0)
+    A.setValue(r0 + 2, (r0 + n_local) % n, -1.0)              # coupled (off-rank on 2 ranks)
+    A.setValue(r0 + 3, r0, 4.0)                               # no diagonal, coupled: kept
+    A.assemble()
+    assert list(diagonal_only_rows(A)) == [0, 1]
+    A.destroy()
