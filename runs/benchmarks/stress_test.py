@@ -21,7 +21,7 @@ continuation steps, wall time, force-balance residual, traction ratio, flying he
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
-_part3, _part4 and _part5_full_width (.txt, .csv).
+_part3, _part4, _part5_full_width and _part6 (.txt, .csv).
 """
 from __future__ import annotations
 
