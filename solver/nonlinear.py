@@ -232,10 +232,15 @@ class SteadySolver:
             self.snes.setTolerances(*saved)
             self._stall = False
 
-    def _linear_failure(self) -> str:
-        """The inner linear solve's failure (solver.reduced.DropDiagonalRows), if any."""
+    def _reduced(self):
+        """The linear solve's solver.reduced.DropDiagonalRows context, or None (another PC)."""
         pc = self.snes.getKSP().getPC()
-        reason = getattr(pc.getPythonContext(), "failed", 0) if pc.getType() == "python" else 0
+        context = pc.getPythonContext() if pc.getType() == "python" else None
+        return context if hasattr(context, "failed") else None
+
+    def _linear_failure(self) -> str:
+        """The inner linear solve's failure, if any."""
+        reason = getattr(self._reduced(), "failed", 0)
         if reason >= 0:
             return ""
         names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
@@ -243,9 +248,8 @@ class SteadySolver:
                 f"under -{self.prefix}reduced_.")
 
     def _solve(self, what: str) -> SolveInfo:
-        pc = self.snes.getKSP().getPC()
-        if pc.getType() == "python" and hasattr(pc.getPythonContext(), "failed"):
-            pc.getPythonContext().failed = 0
+        if self._reduced() is not None:
+            self._reduced().failed = 0
         compat.petsc_vec(self.problem.u).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)

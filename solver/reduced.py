@@ -30,6 +30,7 @@ class DropDiagonalRows:
 
     def __init__(self):
         self.ksp = self.sub = self.kept = self.scatter = None
+        self.b = self.x = self.work = None  # the reduced system's vectors, b's layout for A x
         self.failed = 0  # the inner KSP's reason where it failed
 
     def setUp(self, pc: PETSc.PC) -> None:
@@ -59,9 +60,8 @@ class DropDiagonalRows:
         self.ksp.setOperators(self.sub)
         self.ksp.setFromOptions()
         self.b, self.x = self.sub.createVecs()
-        full = P.createVecRight()
-        self.scatter = PETSc.Scatter().create(full, self.kept, self.b, None)
-        self.work = full
+        self.work = P.createVecRight()
+        self.scatter = PETSc.Scatter().create(self.work, self.kept, self.b, None)
 
     def apply(self, pc: PETSc.PC, b: PETSc.Vec, x: PETSc.Vec) -> None:
         """x = the dropped rows' b / diagonal there, and the reduced system's solution for the
@@ -86,7 +86,6 @@ class DropDiagonalRows:
             self.ksp.view(viewer)
 
     def destroy(self, pc: PETSc.PC) -> None:
-        for obj in (self.ksp, self.sub, self.kept, self.scatter, getattr(self, "b", None),
-                    getattr(self, "x", None), getattr(self, "work", None)):
+        for obj in (self.ksp, self.sub, self.kept, self.scatter, self.b, self.x, self.work):
             if obj is not None:
                 obj.destroy()

@@ -9,8 +9,8 @@ error of y is known) with each solver below, twice: the first time includes the 
 set-up (orderings, analysis, AMG hierarchy), the second is what a later Newton step pays
 (numeric factorisation or set-up again on the same pattern, then the solve). Every solver
 sees the system without its Dirichlet rows (the known groove and edge pressures, the
-supports), as PCREDISTRIBUTE, the default, hands it to MUMPS; the time of that reduction is
-printed apart. Krylov runs: right-preconditioned FGMRES, relative residual 1e-8, at most 100
+supports), as the default, solver.reduced.DropDiagonalRows, hands it to MUMPS; the time of
+that reduction is printed apart. Krylov runs: right-preconditioned FGMRES, relative residual 1e-8, at most 100
 iterations (no restart). Recorded output: runs/recorded/linear_solvers_default.txt.
 """
 from __future__ import annotations
@@ -55,7 +55,6 @@ def worker(scene_path, overrides, out):
     """Solve the scene, then time every solver on its Jacobian; rank 0 writes ``out`` (JSON)."""
     sys.path.insert(0, str(HERE.parents[2]))
     import numpy as np
-    from dolfinx.fem import petsc as fem_petsc
     from mpi4py import MPI
     from petsc4py import PETSc
     from solver import compat
@@ -71,11 +70,13 @@ def worker(scene_path, overrides, out):
     compat.petsc_vec(problem.u).copy(x)
     solver._J(solver.snes, x, solver.A, solver.A)
     A = solver.A
-    free, w_free = _free_rows(problem, A, x, fem_petsc, np, PETSc)
+    free, w_free = _free_rows(problem, A, np, PETSc)
     t0 = MPI.Wtime()
     Af = A.createSubMatrix(free, free)
     reduce_s = comm.allreduce(MPI.Wtime() - t0, op=MPI.MAX)
-    u = x.getSubVector(free).copy()
+    view = x.getSubVector(free)
+    u = view.copy()
+    x.restoreSubVector(free, view)
     rhs = u.duplicate()
     Af.mult(u, rhs)
     f0 = Af.getOwnershipRange()[0]
@@ -97,13 +98,11 @@ def worker(scene_path, overrides, out):
             "nonlinear_solve_s": s["solver"]["solve_time_s"], "rows": rows}))
 
 
-def _free_rows(problem, A, x, fem_petsc, np, PETSc):
-    """The owned rows that are not Dirichlet rows (global IS) and, of them, the w rows."""
-    on_bc, ones = x.duplicate(), x.duplicate()
-    ones.set(1.0)
-    fem_petsc.set_bc(on_bc, problem.bcs, ones, -1.0)  # 1 on the Dirichlet rows (g = 0)
+def _free_rows(problem, A, np, PETSc):
+    """The owned rows that DropDiagonalRows keeps (global IS) and, of them, the w rows."""
+    from solver.reduced import diagonal_only_rows
     n, r0 = A.getLocalSize()[0], A.getOwnershipRange()[0]
-    free = np.flatnonzero(on_bc.array_r[:n] < 0.5)
+    free = np.setdiff1d(np.arange(n), diagonal_only_rows(A))
     is_w = np.zeros(n, bool)
     w_map = np.asarray(problem.w_map)
     is_w[w_map[w_map < n]] = True
