@@ -240,16 +240,18 @@ class SteadySolver:
 
     def _linear_failure(self) -> str:
         """The inner linear solve's failure, if any."""
-        reason = getattr(self._reduced(), "failed", 0)
+        context = self._reduced()
+        reason = getattr(context, "failed", 0)
         if reason >= 0:
             return ""
         names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
+        detail = f" ({context.detail})" if context.detail else ""
         return (f" The linear solve failed first: KSP reason {reason} ({names.get(reason, '?')}) "
-                f"under -{self.prefix}reduced_.")
+                f"under -{self.prefix}reduced_{detail}.")
 
     def _solve(self, what: str) -> SolveInfo:
         if self._reduced() is not None:
-            self._reduced().failed = 0
+            self._reduced().failed, self._reduced().detail = 0, ""
         compat.petsc_vec(self.problem.u).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)

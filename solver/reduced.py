@@ -7,6 +7,10 @@ moving even a few hundred rows sends its submatrix extraction down PETSc's gener
 every Newton step. Here the kept rows stay where they are, so the extraction is local.
 Selected through the options database (``-<prefix>pc_type python -<prefix>pc_python_type
 solver.reduced.DropDiagonalRows``), it leaves every other ``-<prefix>pc_type`` available.
+
+A MUMPS factorisation that runs out of its workspace (INFOG(1) = -9 and the like: on 2 ranks
+the work each rank takes is picked at run time from the ranks' loads, so the analysis's estimate
+can fall short) is redone with ICNTL(14), the workspace's margin in percent, raised.
 """
 from __future__ import annotations
 
@@ -14,11 +18,30 @@ import numpy as np
 from petsc4py import PETSc
 
 
+# MUMPS's errors for a work array or buffer estimated too small (its manual, INFO(1)); the
+# remedy for each is a larger ICNTL(14).
+MUMPS_WORKSPACE_ERRORS = (-8, -9, -11, -12, -14, -15, -17, -20)
+WORKSPACE_RETRIES = 3
+
+
+def mumps_infog(ksp: PETSc.KSP) -> tuple[int, int] | None:
+    """MUMPS's INFOG(1) and INFOG(2) of the last factorisation of ``ksp``'s PC, or None where
+    the PC is not a MUMPS factorisation."""
+    pc = ksp.getPC()
+    if pc.getType() not in ("lu", "cholesky") or pc.getFactorSolverType() != "mumps":
+        return None
+    F = pc.getFactorMatrix()
+    return F.getMumpsInfog(1), F.getMumpsInfog(2)
+
+
 def diagonal_only_rows(P: PETSc.Mat) -> np.ndarray:
     """Local indices of the owned rows whose only nonzero value is on the diagonal."""
     indptr, _, vals = P.getValuesCSR()
-    nonzero = np.concatenate(([0], np.cumsum(vals != 0.0, dtype=np.int64)))
-    per_row = nonzero[indptr[1:]] - nonzero[indptr[:-1]]  # nonzero values in each row
+    starts, stored = indptr[:-1], indptr[1:] > indptr[:-1]
+    per_row = np.zeros(len(starts), np.int64)  # nonzero values in each row
+    if stored.any():
+        per_row[stored] = np.add.reduceat((vals != 0.0).view(np.uint8), starts[stored],
+                                          dtype=np.int64)
     diagonal = P.getDiagonal()
     off_diagonal = per_row - (diagonal.array_r != 0.0)
     diagonal.destroy()
@@ -32,6 +55,8 @@ class DropDiagonalRows:
         self.ksp = self.sub = self.kept = self.scatter = None
         self.b = self.x = self.work = None  # the reduced system's vectors, b's layout for A x
         self.failed = 0  # the inner KSP's reason where it failed
+        self.detail = ""  # what MUMPS said about it, if it was MUMPS
+        self.retries = 0
 
     def setUp(self, pc: PETSc.PC) -> None:
         _, P = pc.getOperators()
@@ -73,11 +98,35 @@ class DropDiagonalRows:
         self.work.aypx(-1.0, b)  # b - A x
         self.scatter.scatter(self.work, self.b, PETSc.InsertMode.INSERT, PETSc.ScatterMode.FORWARD)
         self.ksp.solve(self.b, self.x)
+        while self.ksp.getConvergedReason() < 0 and self._more_workspace():
+            self.ksp.solve(self.b, self.x)
         reason = self.ksp.getConvergedReason()
         if reason < 0:  # petsc4py cannot set a PC's failed reason: the step becomes NaN, the
             self.failed = reason  # SNES stops on it and SteadySolver names this reason
+            info = mumps_infog(self.ksp)
+            self.detail = (f"MUMPS INFOG(1) = {info[0]}, INFOG(2) = {info[1]}"
+                           if info and info[0] < 0 else "")
             self.x.set(np.nan)
         self.scatter.scatter(self.x, x, PETSc.InsertMode.INSERT, PETSc.ScatterMode.REVERSE)
+
+    def _more_workspace(self) -> bool:
+        """After a MUMPS workspace error: raise ICNTL(14) (to at least 100 %, doubling it) in
+        the options database and factorise again from scratch. False if it was not that error
+        or WORKSPACE_RETRIES are spent."""
+        info = mumps_infog(self.ksp)
+        if info is None or info[0] not in MUMPS_WORKSPACE_ERRORS or self.retries >= WORKSPACE_RETRIES:
+            return False
+        self.retries += 1
+        margin = max(2 * self.ksp.getPC().getFactorMatrix().getMumpsIcntl(14), 100)
+        PETSc.Options()[self.ksp.getOptionsPrefix() + "mat_mumps_icntl_14"] = margin
+        PETSc.Sys.Print(f"MUMPS INFOG(1) = {info[0]} (workspace too small): factorising again "
+                        f"with -{self.ksp.getOptionsPrefix()}mat_mumps_icntl_14 {margin}",
+                        comm=self.sub.comm)
+        self.ksp.reset()
+        self.ksp.setOperators(self.sub)
+        self.ksp.setFromOptions()
+        self.ksp.setUp()
+        return True
 
     def view(self, pc: PETSc.PC, viewer: PETSc.Viewer) -> None:
         dropped = self.sub.comm.tompi4py().allreduce(len(self.dropped)) if self.sub else 0

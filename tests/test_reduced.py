@@ -75,6 +75,32 @@ def test_inner_failure_is_named():
     solver.destroy()
 
 
+def test_mumps_error_is_named():
+    """MUMPS's own error code reaches the message: ICNTL(23) = 1 MB of working memory is too
+    little for the factorisation (INFOG(1) = -19)."""
+    problem = _problem()
+    PETSc.Options()["mumps_error_test_reduced_mat_mumps_icntl_23"] = 1
+    solver = SteadySolver(problem, prefix="mumps_error_test_")
+    with pytest.raises(SolverError, match=r"under -mumps_error_test_reduced_ \(MUMPS INFOG\(1\) = -19, INFOG\(2\) = \d+\)"):
+        solver.solve("test solve")
+    solver.destroy()
+
+
+def test_workspace_error_is_retried_with_a_larger_margin():
+    """A workspace that MUMPS finds too small (INFOG(1) = -9, forced here by a negative
+    ICNTL(14)) is factorised again with ICNTL(14) raised, and the solve goes on to converge."""
+    problem = _problem(["operation.tape_speed=0 m/s"])
+    prefix = "workspace_test_"
+    PETSc.Options()[prefix + "reduced_mat_mumps_icntl_14"] = -100
+    solver = SteadySolver(problem, prefix=prefix, symmetric=True)
+    info = solver.solve("test solve")
+    context = solver._reduced()
+    assert info.converged and context.retries == 1
+    assert PETSc.Options().getInt(prefix + "reduced_mat_mumps_icntl_14") == 100
+    assert context.ksp.getPC().getFactorMatrix().getMumpsIcntl(14) == 100
+    solver.destroy()
+
+
 def test_diagonal_only_rows_by_value():
     """Rows kept: any nonzero value off the diagonal. Dropped: only the diagonal is nonzero,
     explicit zeros off it included (what dolfinx leaves in a Dirichlet row's pattern)."""
