@@ -26,6 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve()
 KRYLOV = "-{0}ksp_type fgmres -{0}ksp_rtol 1e-8 -{0}ksp_max_it 100 -{0}ksp_gmres_restart 100"
 LU = "-{0}ksp_type preonly -{0}pc_type lu -{0}pc_factor_mat_solver_type mumps"
+SUPERLU = "-{0}ksp_type preonly -{0}pc_type lu -{0}pc_factor_mat_solver_type superlu_dist"
 BLOCKS = ("-{0}fieldsplit_w_ksp_type preonly -{0}fieldsplit_w_pc_type lu "
           "-{0}fieldsplit_w_pc_factor_mat_solver_type mumps "
           "-{0}fieldsplit_p_pc_type lu -{0}fieldsplit_p_pc_factor_mat_solver_type mumps")
@@ -33,6 +34,18 @@ BLOCKS = ("-{0}fieldsplit_w_ksp_type preonly -{0}fieldsplit_w_pc_type lu "
 SOLVERS = {
     "MUMPS LU (the default's inner solve)": (LU, False),
     "MUMPS LU, PORD ordering": (LU + " -{0}mat_mumps_icntl_7 4", False),
+    "MUMPS LU, AMD ordering": (LU + " -{0}mat_mumps_icntl_7 0", False),
+    "MUMPS LU, AMF ordering": (LU + " -{0}mat_mumps_icntl_7 2", False),
+    "MUMPS LU, QAMD ordering": (LU + " -{0}mat_mumps_icntl_7 6", False),
+    "MUMPS LU, METIS ordering (where MUMPS has it)": (LU + " -{0}mat_mumps_icntl_7 5", False),
+    "MUMPS BLR LU, dropping 1e-10": (LU + " -{0}mat_mumps_icntl_35 2 -{0}mat_mumps_cntl_7 1e-10",
+                                     False),
+    "MUMPS BLR LU, dropping 1e-8": (LU + " -{0}mat_mumps_icntl_35 2 -{0}mat_mumps_cntl_7 1e-8",
+                                    False),
+    "SuperLU_dist LU, METIS ordering of A^T + A": (
+        SUPERLU + " -{0}mat_superlu_dist_colperm METIS_AT_PLUS_A", False),
+    "SuperLU_dist LU, ParMETIS ordering": (SUPERLU + " -{0}mat_superlu_dist_colperm PARMETIS",
+                                           False),
     "fieldsplit Schur (full; S by GMRES, preconditioned by the Reynolds block)": (
         KRYLOV + " " + BLOCKS + " -{0}pc_fieldsplit_type schur -{0}pc_fieldsplit_schur_fact_type "
         "full -{0}pc_fieldsplit_schur_precondition a11 -{0}fieldsplit_p_ksp_type gmres "
@@ -51,7 +64,7 @@ SOLVERS = {
 }
 
 
-def worker(scene_path, overrides, out):
+def worker(scene_path, overrides, out, only=()):
     """Solve the scene, then time every solver on its Jacobian; rank 0 writes ``out`` (JSON)."""
     sys.path.insert(0, str(HERE.parents[2]))
     import numpy as np
@@ -85,6 +98,8 @@ def worker(scene_path, overrides, out):
               for idx in (local_w, np.flatnonzero(~w_free))]
     rows = []
     for i, (name, (template, split)) in enumerate(SOLVERS.items()):
+        if only and not any(word.lower() in name.lower() for word in only):
+            continue
         rows.append({"solver": name, **_time_solver(f"ls{i}_", template, split and splits, Af, rhs,
                                                      u, comm, PETSc)})
         if comm.rank == 0:
@@ -135,12 +150,16 @@ def _time_solver(prefix, template, splits, A, rhs, u, comm, PETSc) -> dict:
             pass
         times.append(comm.allreduce(MPI.Wtime() - t0, op=MPI.MAX))
     reason = ksp.getConvergedReason()
+    from solver.reduced import mumps_infog
+    mumps = mumps_infog(ksp) if ksp.getPC().getType() in ("lu", "cholesky") else None
+    factor = ksp.getPC().getFactorMatrix() if mumps else None
     r = rhs.duplicate()
     A.mult(y, r)
     r.axpy(-1.0, rhs)
     y.axpy(-1.0, u)
     row = {"first_s": times[0], "again_s": times[1], "iterations": ksp.getIterationNumber(),
-           "reason": int(reason), "residual": r.norm() / rhs.norm(), "error": y.norm() / u.norm()}
+           "reason": int(reason), "residual": r.norm() / rhs.norm(), "error": y.norm() / u.norm(),
+           "mumps": f"{factor.getMumpsInfog(7)}, {factor.getMumpsRinfog(3):.3g}" if factor else "-"}
     ksp.destroy()
     return row
 
@@ -150,16 +169,19 @@ def main():
     ap.add_argument("scene", nargs="?", default=None)
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--set", action="append", default=[], metavar="TABLE.KEY=VALUE")
+    ap.add_argument("--only", nargs="+", default=[], metavar="WORD",
+                    help="only the solvers whose name contains one of these words")
     ap.add_argument("--worker", metavar="OUT", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        return worker(args.scene, args.set, args.worker)
+        return worker(args.scene, args.set, args.worker, args.only)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for ranks in args.ranks:
             out = Path(tmp) / f"r{ranks}.json"
             cmd = ["mpirun", "-n", str(ranks), sys.executable, str(HERE), "--worker", str(out)]
             cmd += ([args.scene] if args.scene else []) + [a for s in args.set for a in ("--set", s)]
+            cmd += ["--only", *args.only] if args.only else []
             if subprocess.run(cmd, env=os.environ).returncode != 0 or not out.exists():
                 sys.exit(f"linear_solvers: the {ranks}-rank run failed")
             results.append(json.loads(out.read_text()))
@@ -174,14 +196,16 @@ def _report(results):
         print(f"{res['ranks']} rank(s): nonlinear solve {res['nonlinear_solve_s']:.1f} s, "
               f"dropping the Dirichlet rows {res['reduce_s']:.3f} s")
     head = " | ".join(f"{r['ranks']} rank(s): first s, again s, its" for r in results)
-    print(f"\n| solver | {head} | residual | error | converged |")
-    print("|---|" + "---|" * (len(results) + 3))
+    print(f"\n| solver | {head} | residual | error | converged | MUMPS ordering used "
+          f"(INFOG(7)), flops (RINFOG(3)) |")
+    print("|---|" + "---|" * (len(results) + 4))
     for i, row in enumerate(first["rows"]):
         cells = [results[k]["rows"][i] for k in range(len(results))]
         times = " | ".join(f"{c['first_s']:.2f}, {c['again_s']:.2f}, {c['iterations']}" for c in cells)
         last = cells[-1]
         print(f"| {row['solver']} | {times} | {last['residual']:.1e} | {last['error']:.1e} | "
-              f"{'yes' if last['reason'] > 0 else 'no (' + str(last['reason']) + ')'} |")
+              f"{'yes' if last['reason'] > 0 else 'no (' + str(last['reason']) + ')'} | "
+              f"{last.get('mumps', '-')} |")
     if len(results) > 1:
         a, b = results[0]["rows"][0], results[-1]["rows"][0]
         print(f"\nMUMPS LU numeric factorisation + solve, {results[0]['ranks']} -> "

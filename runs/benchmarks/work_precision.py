@@ -74,7 +74,7 @@ def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
         ("deflection Q3, mesh x2", ["numerics.degree=3", *mesh(2.0, n)], []),
         ("penalty 4", ["numerics.penalty=4.0"], []),
         ("penalty 16", ["numerics.penalty=16.0"], []),
-        ("LU, no redistribute", [], ["-steady_pc_type", "lu", "-steady_pc_factor_mat_solver_type", "mumps"]),
+        ("LU on the whole matrix (no row dropping)", [], ["-steady_pc_type", "lu", "-steady_pc_factor_mat_solver_type", "mumps"]),
         ("GMRES + ASM/ILU(1)", [], ["-steady_reduced_ksp_type", "gmres",
                                     "-steady_reduced_pc_type", "asm",
                                     "-steady_reduced_sub_pc_type", "ilu",
