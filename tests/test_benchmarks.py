@@ -43,6 +43,24 @@ def test_errors_relative_per_figure_and_land_loads_against_the_largest():
     assert err["max"] == pytest.approx(0.05)
 
 
+def test_reference_uncertainty_counts_against_the_budget():
+    """Where the finest level stands for the limit, its change from the level before is its
+    uncertainty and is added to every setting's error; an extrapolated figure adds none."""
+    ref = {"traction_ratio": 0.35, "flying_height_m": 2.6e-6, "air_overpressure_over_bwp_centre": 1.09,
+           "lands": [1.0, 2.0, 4.0],
+           "how": {"traction_ratio": "finest level (order -1.84: not asymptotic)",
+                   "flying_height_m": "Richardson, order 1.50",
+                   "air_overpressure_over_bwp_centre": "finest level (order nan: not asymptotic)"}}
+    second = _summary(0.3507, [1.0, 2.0, 4.02])
+    second["flying_height_m"] = 2.61e-6
+    ref["uncertainty"] = wp.uncertainty(second, ref)
+    assert ref["uncertainty"]["traction_ratio"] == pytest.approx(0.002)
+    assert ref["uncertainty"]["flying_height_m"] == 0.0
+    assert ref["uncertainty"]["land_contact_force"] == pytest.approx(0.005)
+    err = wp.errors(_summary(0.3532, [1.0, 2.0, 4.0]), ref)   # traction 0.91 % off
+    assert err["max"] < wp.BUDGET < wp.bound(err, ref) == pytest.approx(0.00914 + 0.002, rel=1e-3)
+
+
 def test_every_setting_has_a_unique_name_and_valid_overrides():
     from solver.scene import load_scene
     base = load_scene(None, []).numerics

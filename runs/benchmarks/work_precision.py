@@ -131,13 +131,31 @@ def reference(results: dict) -> dict:
     if failed:
         sys.exit(f"work_precision: reference level(s) {', '.join(failed)} did not converge: "
                  f"{results[failed[0]].get('message', '')}")
-    ref = {"how": {}, "lands": _land_forces(levels[-1])}
+    ref = {"how": {}, "lands": _land_forces(levels[-1]), "uncertainty": {}}
     for key in FIGURES:
         order, value = richardson([lv[key] for lv in levels], 2 ** 0.5)
         ref[key] = value
         ref["how"][key] = (f"Richardson, order {order:.2f}" if 0.5 <= order <= 8
                            else f"finest level (order {order:.2f}: not asymptotic)")
+    ref["uncertainty"] = uncertainty(levels[-2], ref)
     return ref
+
+
+def uncertainty(second: dict, ref: dict) -> dict:
+    """The reference's own error, per figure: 0 where it is extrapolated, else (the finest
+    level standing for the limit) its change from the level before, relative, the usual
+    estimate of a finest level's error when the levels are not in the asymptotic range. A
+    setting counts as within BUDGET when its error plus this is (``bound``)."""
+    change = errors(second, ref)
+    out = {key: 0.0 if ref["how"][key].startswith("Richardson") else change[key]
+           for key in FIGURES}
+    out["land_contact_force"] = change["land_contact_force"]
+    return out
+
+
+def bound(errs: dict, ref: dict) -> float:
+    """The largest of error + reference uncertainty over the figures (``uncertainty``)."""
+    return max(errs[k] + ref["uncertainty"].get(k, 0.0) for k in (*FIGURES, "land_contact_force"))
 
 
 def _land_forces(s: dict) -> list[float]:
@@ -166,7 +184,8 @@ def rows(results: dict, names: list[str], ref: dict) -> list[dict]:
                        solve_s=sol["solve_time_s"], job_s=s["process_wall_s"],
                        peak_MB=sol["peak_rss_MB_max_rank"],
                        **{k: s[k] for k in FIGURES},
-                       **{f"err_{k}": v for k, v in errors(s, ref).items()})
+                       **{f"err_{k}": v for k, v in errors(s, ref).items()},
+                       bound=bound(errors(s, ref), ref))
         else:
             row["message"] = s.get("message", "")
         table.append(row)
@@ -202,24 +221,28 @@ def plot(path: Path, table: list[dict], title: str) -> None:
 
 def print_table(table: list[dict], ref: dict) -> None:
     print("| setting | dofs w + p | Newton | linear | solve s | job s | peak MB/rank | traction "
-          "| err traction | err flying h | err overpressure | err land loads | max err |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| err traction | err flying h | err overpressure | err land loads | max err "
+          "| max (err + ref uncertainty) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in table:
         if not r["converged"]:
-            print(f"| {r['setting']} | failed: {r['message'][:160]} |||||||||||")
+            print(f"| {r['setting']} | failed: {r['message'][:160]} ||||||||||||")
             continue
         print(f"| {r['setting']} | {r['dofs_w']} + {r['dofs_p']} | {r['newton']} | {r['linear']} "
               f"| {r['solve_s']:.1f} | {r['job_s']:.1f} | {r['peak_MB']:.0f} | {r['traction_ratio']:.5f} "
               f"| {r['err_traction_ratio']:.2%} | {r['err_flying_height_m']:.2%} "
               f"| {r['err_air_overpressure_over_bwp_centre']:.2%} | {r['err_land_contact_force']:.2%} "
-              f"| {r['err_max']:.2%} |")
-    print("\nReference: " + "; ".join(f"{k} = {ref[k]:.6g} ({ref['how'][k]})" for k in FIGURES)
-          + "; land contact forces: finest level.")
-    ok = [r for r in table if r["converged"] and r["err_max"] <= BUDGET and not r["setting"].startswith("ref")]
+              f"| {r['err_max']:.2%} | {r['bound']:.2%} |")
+    unc = ref["uncertainty"]
+    print("\nReference: " + "; ".join(f"{k} = {ref[k]:.6g} ({ref['how'][k]}, uncertainty "
+                                      f"{unc[k]:.2%})" for k in FIGURES)
+          + f"; land contact forces: finest level (uncertainty {unc['land_contact_force']:.2%}).")
+    ok = [r for r in table if r["converged"] and r["bound"] <= BUDGET and not r["setting"].startswith("ref")]
     if ok:
         best = min(ok, key=lambda r: r["job_s"])
-        print(f"Cheapest setting within {BUDGET:.0%} on every figure: {best['setting']} "
-              f"(job {best['job_s']:.1f} s, max error {best['err_max']:.2%}).")
+        print(f"Cheapest setting within {BUDGET:.0%} on every figure, the reference's uncertainty "
+              f"added: {best['setting']} (job {best['job_s']:.1f} s, max error {best['err_max']:.2%}, "
+              f"with the uncertainty {best['bound']:.2%}).")
     else:
         print(f"No setting is within {BUDGET:.0%} on every figure.")
 
