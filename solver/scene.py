@@ -228,7 +228,7 @@ class Numerics(_Params):
                                    "analysis.kind = 'transient' (solver.mesh.wrap_exit_size)")
     h_wrap: float = _q(400e-6, "length", gt=0, doc="largest cell along x inside the wrap")
     h_free: float = _q(400e-6, "length", gt=0, doc="largest cell along x outside the wrap")
-    growth: float = _q(1.3, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")
+    growth: float = _q(1.5, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")
     degree: int = _int(2, ge=2, le=4, doc="Lagrange degree of the deflection (C0 interior penalty)")
     pressure_degree: int = _int(2, ge=1, le=3, doc="Lagrange degree of the air pressure (Q1 "
                                 "converges at first order only: runs/recorded/refinement_default_q*.txt)")
