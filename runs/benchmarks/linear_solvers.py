@@ -185,12 +185,12 @@ def main():
             if subprocess.run(cmd, env=os.environ).returncode != 0 or not out.exists():
                 sys.exit(f"linear_solvers: the {ranks}-rank run failed")
             results.append(json.loads(out.read_text()))
-    _report(results)
+    _report(results, args.scene)
 
 
-def _report(results):
+def _report(results, scene):
     first = results[0]
-    print(f"scene: {sys.argv[1:] or 'default'}; {first['dofs_total']} unknowns, "
+    print(f"scene: {scene or 'default'}; {first['dofs_total']} unknowns, "
           f"{first['dofs_free']} without the Dirichlet rows ({first['w_free']} of them w)")
     for res in results:
         print(f"{res['ranks']} rank(s): nonlinear solve {res['nonlinear_solve_s']:.1f} s, "
