@@ -19,8 +19,12 @@ CH5_TAPE = ["tape.youngs_modulus=9 GPa", "tape.poisson_ratio=0.3", "tape.density
             "tape.thickness=6.4 um", "tape.width=12.7 mm", "tape.length=7.23 mm",
             "roller.radius=7.615 mm", "operation.tension=0.5 N", "operation.tape_speed=0"]
 # Coarser than the run default (10 um at land edges) to keep the suite quick; still < 0.3 %.
+# growth 1.3 (the default until 2026-12-15): at 1.5 this mesh's cells inside a 600 um land grow to
+# 60 um, too coarse for the contact pattern there to read as the closed form's (state 3, a
+# 96 um half patch: it reads as edge contact, state 2)
 TEST_MESH = ["numerics.h_land_edge=15 um", "numerics.h_land=60 um", "numerics.h_groove=150 um",
-             "numerics.h_wrap_line=100 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+             "numerics.h_wrap_line=100 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm",
+             "numerics.growth=1.3"]
 
 
 def dry_scene(land_um, groove_um, *extra):

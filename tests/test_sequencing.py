@@ -15,9 +15,11 @@ from solver.problem import TapeProblem
 from solver.scene import load_scene
 
 # the default scene narrowed to 0.8 mm (one inner land) on a coarse mesh, its tension scaled
+# (growth 1.3, the default until 2026-12-15: at the default 1.5 this coarse mesh's 50 um exit
+# lands on a state below vacuum there, which the pipeline refuses)
 NARROW = ["tape.width=0.8 mm", "operation.tension=0.0441 N", "numerics.h_land_edge=15 um",
           "numerics.h_land=40 um", "numerics.h_groove=100 um", "numerics.h_wrap_line=50 um",
-          "numerics.h_wrap=500 um", "numerics.h_free=500 um"]
+          "numerics.h_wrap=500 um", "numerics.h_free=500 um", "numerics.growth=1.3"]
 FINER = ["numerics.h_land_edge=10 um", "numerics.h_wrap_line=30 um", "numerics.h_wrap=300 um",
          "numerics.h_free=300 um"]
 
