@@ -86,8 +86,9 @@ class SolveInfo:
     coarse_newton_iterations: int = 0  # of them on a coarse mesh first (solver.sequencing)
 
 
-def reason_name(reason: int) -> str:
-    names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+def reason_name(reason: int, kind=PETSc.SNES) -> str:
+    """The name of a converged reason of ``kind`` (PETSc.SNES, PETSc.KSP or PETSc.TS)."""
+    names = {v: k for k, v in vars(kind.ConvergedReason).items() if isinstance(v, int)}
     return names.get(reason, str(reason))
 
 
@@ -244,14 +245,13 @@ class SteadySolver:
         reason = getattr(context, "failed", 0)
         if reason >= 0:
             return ""
-        names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if isinstance(v, int)}
         detail = f" ({context.detail})" if context.detail else ""
-        return (f" The linear solve failed first: KSP reason {reason} ({names.get(reason, '?')}) "
-                f"under -{self.prefix}reduced_{detail}.")
+        return (f" The linear solve failed first: KSP reason {reason} "
+                f"({reason_name(reason, PETSc.KSP)}) under -{self.prefix}reduced_{detail}.")
 
     def _solve(self, what: str) -> SolveInfo:
         if self._reduced() is not None:
-            self._reduced().failed, self._reduced().detail = 0, ""
+            self._reduced().clear_failure()
         compat.petsc_vec(self.problem.u).copy(self.x)
         start = time.perf_counter()
         self.snes.solve(None, self.x)

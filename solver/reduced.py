@@ -54,9 +54,13 @@ class DropDiagonalRows:
     def __init__(self):
         self.ksp = self.sub = self.kept = self.scatter = None
         self.b = self.x = self.work = None  # the reduced system's vectors, b's layout for A x
+        self.clear_failure()
+        self.retries = 0
+
+    def clear_failure(self) -> None:
+        """Forget the last failure (a new nonlinear solve begins)."""
         self.failed = 0  # the inner KSP's reason where it failed
         self.detail = ""  # what MUMPS said about it, if it was MUMPS
-        self.retries = 0
 
     def setUp(self, pc: PETSc.PC) -> None:
         _, P = pc.getOperators()

@@ -45,7 +45,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.nonlinear import NEWTON_DEFAULTS, SolverError, lift, set_default_options
+from solver.nonlinear import NEWTON_DEFAULTS, SolverError, lift, reason_name, set_default_options
 from solver.scene import Transient
 
 PREFIX = "transient_"
@@ -87,11 +87,6 @@ class TransientInfo:
     dt_largest_s: float
     rate_per_s: float
     wall_time_s: float
-
-
-def ts_reason_name(reason: int) -> str:
-    names = {v: k for k, v in vars(PETSc.TS.ConvergedReason).items() if isinstance(v, int)}
-    return names.get(reason, str(reason))
 
 
 def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
@@ -269,7 +264,7 @@ class TransientSolver:
         ts = self.ts
         reason = ts.getConvergedReason()
         steady = reason == PETSc.TS.ConvergedReason.CONVERGED_USER
-        info = TransientInfo(reason >= 0, steady, reason, ts_reason_name(reason), ts.getTime(),
+        info = TransientInfo(reason >= 0, steady, reason, reason_name(reason, PETSc.TS), ts.getTime(),
                              ts.getStepNumber(), ts.getStepRejections(), ts.getSNESFailures(),
                              ts.getSNESIterations(), ts.getKSPIterations(),
                              float(self.dt_range[0]), float(self.dt_range[1]), float(self.rate), wall)

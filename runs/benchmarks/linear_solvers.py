@@ -151,8 +151,7 @@ def _time_solver(prefix, template, splits, A, rhs, u, comm, PETSc) -> dict:
         times.append(comm.allreduce(MPI.Wtime() - t0, op=MPI.MAX))
     reason = ksp.getConvergedReason()
     from solver.reduced import mumps_infog
-    mumps = mumps_infog(ksp) if ksp.getPC().getType() in ("lu", "cholesky") else None
-    factor = ksp.getPC().getFactorMatrix() if mumps else None
+    factor = ksp.getPC().getFactorMatrix() if mumps_infog(ksp) else None
     r = rhs.duplicate()
     A.mult(y, r)
     r.axpy(-1.0, rhs)

@@ -39,6 +39,7 @@ SIZES = refinement.SIZES
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 REFERENCE = (("default", 1.0), ("ref 0.707", 2 ** -0.5), ("ref 0.5", 0.5))
 BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
+EXTRAPOLATED = "Richardson"  # how a reference figure that was extrapolated is described
 
 
 def mesh(factor: float, base: dict) -> list[str]:
@@ -135,7 +136,7 @@ def reference(results: dict) -> dict:
     for key in FIGURES:
         order, value = richardson([lv[key] for lv in levels], 2 ** 0.5)
         ref[key] = value
-        ref["how"][key] = (f"Richardson, order {order:.2f}" if 0.5 <= order <= 8
+        ref["how"][key] = (f"{EXTRAPOLATED}, order {order:.2f}" if 0.5 <= order <= 8
                            else f"finest level (order {order:.2f}: not asymptotic)")
     ref["uncertainty"] = uncertainty(levels[-2], ref)
     return ref
@@ -147,7 +148,7 @@ def uncertainty(second: dict, ref: dict) -> dict:
     estimate of a finest level's error when the levels are not in the asymptotic range. A
     setting counts as within BUDGET when its error plus this is (``bound``)."""
     change = errors(second, ref)
-    out = {key: 0.0 if ref["how"][key].startswith("Richardson") else change[key]
+    out = {key: 0.0 if ref["how"][key].startswith(EXTRAPOLATED) else change[key]
            for key in FIGURES}
     out["land_contact_force"] = change["land_contact_force"]
     return out
@@ -178,14 +179,13 @@ def rows(results: dict, names: list[str], ref: dict) -> list[dict]:
         s = results[name]
         row = {"setting": name, "converged": bool(s.get("converged"))}
         if row["converged"]:
-            sol = s["solver"]
+            sol, errs = s["solver"], errors(s, ref)
             row.update(dofs_w=s["mesh"]["dofs"]["w"], dofs_p=s["mesh"]["dofs"]["p"],
                        newton=sol["newton_iterations"], linear=sol["linear_iterations"],
                        solve_s=sol["solve_time_s"], job_s=s["process_wall_s"],
                        peak_MB=sol["peak_rss_MB_max_rank"],
                        **{k: s[k] for k in FIGURES},
-                       **{f"err_{k}": v for k, v in errors(s, ref).items()},
-                       bound=bound(errors(s, ref), ref))
+                       **{f"err_{k}": v for k, v in errs.items()}, bound=bound(errs, ref))
         else:
             row["message"] = s.get("message", "")
         table.append(row)
