@@ -236,7 +236,8 @@ class Numerics(_Params):
     quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
     coarse_mesh: str = _choice("auto", ("auto", "on", "off"),
                                doc="mesh sequencing (solver.sequencing): the continuation runs on a "
-                               "mesh with every size doubled and Newton finishes on this one from "
+                               "mesh with every size doubled (and growth at least "
+                               "solver.sequencing.COARSE_GROWTH) and Newton finishes on this one from "
                                "its state; auto: on where this mesh has at least "
                                "solver.sequencing.MIN_CELLS cells")
     rtol: float = _q(1e-9, gt=0, lt=1, doc="SNES relative residual tolerance")

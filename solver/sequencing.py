@@ -24,6 +24,13 @@ from solver.refinement import scaled_sizes
 from solver.scene import Scene, build_scene
 
 COARSE_FACTOR = 2.0  # every mesh size of the coarse level, relative to the scene's
+# The coarse level's grading (numerics.growth, where the scene's is gentler). The grading, not
+# the sizes, sets most of the count of node lines across the width (each of the lands' edges
+# grades from h_land_edge to h_land and h_groove): at growth 1.5 doubling every size keeps 387
+# of the default scene's 515 lines, at 2.0 290, and the coarse level's factorisations, which
+# grow faster than its unknowns, cost half as much. Its state is only the start of Newton on
+# the scene's mesh, which takes as many steps from it (4 on the default scene: docs/performance.md).
+COARSE_GROWTH = 2.0
 # numerics.coarse_mesh = "auto" sequences meshes of at least this many cells: there the
 # factorisation (2-5 s a Newton step on 2 ranks) dominates and the 20-40 continuation steps
 # cost a quarter as much on the coarse mesh; below, the direct path is as quick.
@@ -117,10 +124,12 @@ def transfer(coarse, fine) -> None:
 
 
 def coarse_scene(scene: Scene) -> Scene | None:
-    """The scene with every mesh size times COARSE_FACTOR; None where that mesh is not valid
-    (a size too coarse for the pattern or the wrap)."""
+    """The scene with every mesh size times COARSE_FACTOR and its growth at least COARSE_GROWTH;
+    None where that mesh is not valid (a size too coarse for the pattern or the wrap)."""
     try:
-        coarse = build_scene(scene.to_dict(), scaled_sizes(scene.numerics, COARSE_FACTOR))
+        growth = max(scene.numerics.growth, COARSE_GROWTH)
+        coarse = build_scene(scene.to_dict(), scaled_sizes(scene.numerics, COARSE_FACTOR)
+                             + [f"numerics.growth={growth!r}"])
         geometry_params(coarse)  # validates the sizes against the pattern and the wrap
     except ValueError:
         return None

@@ -7,11 +7,13 @@ from dolfinx import fem
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from geometry import mesh_counts
 from solver import continuation, sequencing
 from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import DRY_PREFIX, OutOfReach, SolverError, SteadySolver
 from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
+from solver.refinement import mesh_sizes, scaled_sizes
 from solver.scene import load_scene
 
 # the default scene narrowed to 0.8 mm (one inner land) on a coarse mesh, its tension scaled
@@ -74,6 +76,23 @@ def test_transfer_of_a_coarser_degree_is_refused():
 ])
 def test_when_it_applies(overrides, expected):
     assert sequencing.applies(load_scene(None, overrides)) == expected
+
+
+@pytest.mark.parametrize("growth", [1.3, 1.5, 2.0])
+def test_coarse_level_doubles_the_sizes_and_steepens_the_grading(growth):
+    """Every mesh size doubled, the growth raised to COARSE_GROWTH (never lowered), and far
+    fewer node lines across the width than the sizes alone would give."""
+    scene = load_scene(None, [f"numerics.growth={growth}"])
+    coarse = sequencing.coarse_scene(scene)
+    for key, size in mesh_sizes(scene.numerics).items():
+        assert getattr(coarse.numerics, key) == pytest.approx(sequencing.COARSE_FACTOR * size)
+    assert coarse.numerics.growth == max(growth, sequencing.COARSE_GROWTH)
+    sizes_only = load_scene(None, [f"numerics.growth={growth}"]
+                            + scaled_sizes(scene.numerics, sequencing.COARSE_FACTOR))
+    lines = [mesh_counts(geometry_params(s))[1] for s in (scene, sizes_only, coarse)]
+    assert lines[2] <= lines[1] < lines[0]
+    if growth < sequencing.COARSE_GROWTH:
+        assert lines[2] < 0.85 * lines[1]
 
 
 def test_dry_contact_is_solved_on_the_deflection_alone():

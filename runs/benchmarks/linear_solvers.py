@@ -59,6 +59,11 @@ SOLVERS = {
     "ASM(1) / ILU(1), shifted pivots": (KRYLOV + " -{0}pc_type asm -{0}pc_asm_overlap 1 "
                                         "-{0}sub_pc_type ilu -{0}sub_pc_factor_levels 1 "
                                         "-{0}sub_pc_factor_shift_type nonzero", False),
+    # one subdomain per rank, factorised by sequential MUMPS on its own rank: on 1 rank the LU
+    # itself (1 iteration), on 2 ranks half the fronts each and no communication in the factor
+    **{f"ASM({k}) / MUMPS LU subdomains": (
+        KRYLOV + f" -{{0}}pc_type asm -{{0}}pc_asm_overlap {k} -{{0}}sub_pc_type lu "
+        "-{0}sub_pc_factor_mat_solver_type mumps", False) for k in (2, 8, 32)},
     "GAMG": (KRYLOV + " -{0}pc_type gamg", False),
     "BoomerAMG": (KRYLOV + " -{0}pc_type hypre -{0}pc_hypre_type boomeramg", False),
 }
