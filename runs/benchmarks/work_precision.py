@@ -57,8 +57,8 @@ def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
         ("mesh x2", mesh(2.0, n), []),
         ("h_land_edge x1.5", [f"numerics.h_land_edge={1.5 * n['h_land_edge']!r}"], []),
         ("h_land_edge x2", [f"numerics.h_land_edge={2 * n['h_land_edge']!r}"], []),
-        # about the default growth, 1.5 (1.3 was the default until 2026-12-15)
-        *((f"growth {g:g}", [f"numerics.growth={g}"], []) for g in (1.2, 1.3, 1.8)),
+        ("growth 1.2", ["numerics.growth=1.2"], []),
+        ("growth 1.5", ["numerics.growth=1.5"], []),
         ("h_groove x2", [f"numerics.h_groove={2 * n['h_groove']!r}"], []),
         ("h_wrap, h_free x2", [f"numerics.h_wrap={2 * n['h_wrap']!r}",
                                f"numerics.h_free={2 * n['h_free']!r}"], []),
