@@ -8,6 +8,7 @@ cannot go on raises SolverError saying where it stopped.
 """
 from __future__ import annotations
 
+import math
 import time
 
 from solver import compat, metrics
@@ -130,8 +131,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
     target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
-    done, steps = start, []
+    done, steps, tangent = start, [], None
     while True:
+        if tangent is not None:
+            _predict(problem, tangent, math.log(target / done))
         problem.set_speed(target)
         start_try = time.perf_counter()
         try:
@@ -161,10 +164,29 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         done = target
         if done >= 1.0:
             break
+        _destroy(tangent)
+        tangent = solver.tangent(problem.set_speed, done)
         ratio = min(ratio**1.5, MAX_RATIO)
         target = min(1.0, done * ratio)
+    _destroy(tangent)
     problem.sync()
     return steps
+
+
+def _predict(problem, tangent, log_ratio: float) -> None:
+    """The continuation's predictor: u += ln(target / done) du/d(ln parameter) (the tangent at
+    the last converged state, SteadySolver.tangent). In the logarithm because the paths step
+    geometrically: on the default scene's coarse level, the first speed jump 1/16 -> 1 took 5
+    Newton iterations from the prediction and failed (stalled) from the state alone; linear in
+    the speed fraction instead, the prediction overshoots and the jump fails as well."""
+    u = compat.petsc_vec(problem.u)
+    u.axpy(log_ratio, tangent)
+    problem.u.x.scatter_forward()
+
+
+def _destroy(vec) -> None:
+    if vec is not None:
+        vec.destroy()
 
 
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
@@ -173,8 +195,11 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
     tried. ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
+    tangent = solver.tangent(problem.set_compliance, done)  # at full speed, just converged
     while done > goal:
         target = max(goal, done / ratio)
+        if tangent is not None:
+            _predict(problem, tangent, math.log(target / done))
         problem.set_compliance(target)
         start_try = time.perf_counter()
         try:
@@ -199,6 +224,9 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
         compat.petsc_vec(problem.u).copy(state)
         done = target
         ratio = min(ratio**1.5, COMPLIANCE_RATIO)
+        _destroy(tangent)
+        tangent = solver.tangent(problem.set_compliance, done) if done > goal else None
+    _destroy(tangent)
     problem.sync()
     return steps
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
@@ -55,6 +57,7 @@ DRY_DEFAULTS = {**NEWTON_DEFAULTS, "reduced_pc_type": "cholesky"}
 STALL_WINDOW = 3
 STALL_FACTOR = 0.5
 STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
+TANGENT_EPS = 1e-6  # relative step of the forward difference of the residual in a parameter
 
 
 class SolverError(RuntimeError):
@@ -211,6 +214,33 @@ class SteadySolver:
             self.B.assemble()
             self._bending_key = key
         return self.B
+
+    def tangent(self, set_parameter, value: float) -> PETSc.Vec | None:
+        """du/d(ln value) at the problem's state, a converged solve's, where ``set_parameter``
+        sets the parameter (a speed fraction, a compliance) to ``value`` > 0: the solution of
+        J t = -dF/d(ln value), with dF a forward difference of relative step TANGENT_EPS and J
+        the factorisation of the solve just converged (its last Newton step's, so no new one).
+        A continuation predicts its next state from it. None where the linear solve failed."""
+        x, df, t = self.x.duplicate(), self.b.duplicate(), self.x.duplicate()
+        compat.petsc_vec(self.problem.u).copy(x)
+        self._F(None, x, df)
+        df.scale(-1.0)
+        set_parameter(value * (1.0 + TANGENT_EPS))
+        try:
+            self._F(None, x, self.b)
+        finally:
+            set_parameter(value)
+        df.axpy(1.0, self.b)
+        df.scale(-1.0 / TANGENT_EPS)  # -dF/d(ln value), ln(1 + eps) = eps to O(eps^2)
+        ksp = self.snes.getKSP()
+        ksp.solve(df, t)
+        self._update(x)
+        good = ksp.getConvergedReason() > 0 and np.isfinite(t.norm())
+        for v in (x, df):
+            v.destroy()
+        if not good:
+            t.destroy()
+        return t if good else None
 
     def destroy(self) -> None:
         """Free the PETSc objects (the factorisation, both matrices) now: the SNES holds this

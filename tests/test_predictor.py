@@ -1,0 +1,79 @@
+"""The continuations' predictor: SteadySolver.tangent is du/d(ln parameter) at a converged
+state, and a step predicted from it starts nearer the next state than the state alone."""
+import math
+import sys
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+from solver import compat, continuation
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import SteadySolver
+from solver.pipeline import solve_steady, summary
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
+import stress_test  # noqa: E402
+
+COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+
+
+def _converged(problem, solver, set_parameter, value):
+    set_parameter(value)
+    solver.solve(f"at {value:g}", rtol=1e-12)
+    return compat.petsc_vec(problem.u).copy()
+
+
+@pytest.mark.parametrize("parameter, value", [("speed", 0.25), ("compliance", 1e6)])
+def test_tangent_is_the_derivative_of_the_converged_state(parameter, value):
+    """(u(v (1 + d)) - u(v)) / ln(1 + d) -> the tangent at v as d -> 0, at first order in d
+    (d = 1e-3 and 1e-2: the difference shrinks tenfold with d); and predicting u(2 v) by
+    u(v) + ln 2 t is at least 4 times closer to it than u(v) alone."""
+    scene = load_scene(None, COARSE)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    continuation.solve(problem, scene)  # a converged state at full speed to start from
+    solver = SteadySolver(problem)
+    setter = problem.set_speed if parameter == "speed" else problem.set_compliance
+    try:
+        base = _converged(problem, solver, setter, value)
+        tangent = solver.tangent(setter, value)
+        assert tangent is not None and tangent.norm() > 0
+        errors = []
+        for d in (1e-2, 1e-3):
+            near = _converged(problem, solver, setter, value * (1 + d))
+            near.axpy(-1.0, base)
+            near.scale(1 / math.log1p(d))
+            near.axpy(-1.0, tangent)
+            errors.append(near.norm() / tangent.norm())
+            _converged(problem, solver, setter, value)
+        assert errors[1] < 2e-3 and errors[1] < 0.2 * errors[0], errors
+        far = _converged(problem, solver, setter, 2 * value)
+        far.axpy(-1.0, base)
+        alone = far.norm()
+        far.axpy(-math.log(2.0), tangent)
+        assert far.norm() < 0.25 * alone, (far.norm(), alone)
+    finally:
+        solver.destroy()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides, traction, flying_nm", [
+    (("roller.land_width=300 um", "roller.groove_width=300 um"), 0.0059, 1918.1),
+    (("air.compressible=false",), 0.0235, 2239.9),
+], ids=["(300, 300) um", "incompressible"])
+def test_once_converged_below_vacuum_now_reaches_the_physical_state(overrides, traction, flying_nm):
+    """Regression: on the stress test's own (default) mesh of the single-land cell, these two
+    cases converged to a state with vacuum at the wrap exit (-2.1e5 and -4.1e4 Pa), which the
+    check refused, when the speed path started each step from the last state alone. From the
+    predicted state the path reaches the physical one: the figures that a wrap exit refined to
+    25 and 12 um gave for (300, 300) um (runs/recorded/stress_test_rerun.txt: 0.0059, 1918.1
+    nm), and those of the stress table for the incompressible film."""
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *overrides])
+    figures = summary(solve_steady(scene, MPI.COMM_WORLD))
+    assert figures["converged"] and figures["air_pressure_min_Pa"] > 0.5 * 101.3e3
+    assert figures["traction_ratio"] == pytest.approx(traction, rel=2e-2)
+    assert figures["flying_height_m"] * 1e9 == pytest.approx(flying_nm, rel=1e-3)
