@@ -131,11 +131,11 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
     target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
-    done, steps, tangent = start, [], None
+    done, steps, tangent, predict = start, [], None, True
     while True:
-        if tangent is not None:
-            _predict(problem, tangent, math.log(target / done))
         problem.set_speed(target)
+        predicted = (predict and tangent is not None
+                     and _predict(problem, solver, tangent, math.log(target / done)))
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
@@ -144,6 +144,9 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)
+            predict = not predicted  # a predicted try that failed is tried from the state alone
+            if predicted:
+                continue
             if done == 0.0:
                 target /= 4
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
@@ -161,7 +164,7 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                     f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
-        done = target
+        done, predict = target, True
         if done >= 1.0:
             break
         _destroy(tangent)
@@ -173,15 +176,26 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     return steps
 
 
-def _predict(problem, tangent, log_ratio: float) -> None:
-    """The continuation's predictor: u += ln(target / done) du/d(ln parameter) (the tangent at
-    the last converged state, SteadySolver.tangent). In the logarithm because the paths step
+def _predict(problem, solver, tangent, log_ratio: float) -> bool:
+    """The continuation's predictor, at the target's parameter: u += ln(target / done) t with t
+    = du/d(ln parameter), the tangent at the last converged state (SteadySolver.tangent),
+    unless the residual there is larger than at the state alone, which is then kept. True if
+    the prediction was made (a path whose predicted try fails tries the same target again from
+    the state alone, before it shortens the step). In the logarithm because the paths step
     geometrically: on the default scene's coarse level, the first speed jump 1/16 -> 1 took 5
-    Newton iterations from the prediction and failed (stalled) from the state alone; linear in
-    the speed fraction instead, the prediction overshoots and the jump fails as well."""
+    Newton iterations from the prediction and stalled from the state alone; linear in the
+    speed fraction, the prediction overshoots and the jump fails as well."""
+    if tangent is None:
+        return False
     u = compat.petsc_vec(problem.u)
+    alone = solver.residual_norm()
     u.axpy(log_ratio, tangent)
     problem.u.x.scatter_forward()
+    if solver.residual_norm() <= alone:
+        return True
+    u.axpy(-log_ratio, tangent)
+    problem.u.x.scatter_forward()
+    return False
 
 
 def _destroy(vec) -> None:
@@ -196,11 +210,12 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     tangent = solver.tangent(problem.set_compliance, done)  # at full speed, just converged
+    predict = True
     while done > goal:
         target = max(goal, done / ratio)
-        if tangent is not None:
-            _predict(problem, tangent, math.log(target / done))
         problem.set_compliance(target)
+        predicted = (predict and tangent is not None
+                     and _predict(problem, solver, tangent, math.log(target / done)))
         start_try = time.perf_counter()
         try:
             steps.append(solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
@@ -209,6 +224,9 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)
+            predict = not predicted  # a predicted try that failed is tried from the state alone
+            if predicted:
+                continue
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
                 # err's own advice (a finer mesh) does not hold here: only its diagnosis
@@ -222,7 +240,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
                                   f"Newton steps).") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
-        done = target
+        done, predict = target, True
         ratio = min(ratio**1.5, COMPLIANCE_RATIO)
         _destroy(tangent)
         tangent = solver.tangent(problem.set_compliance, done) if done > goal else None

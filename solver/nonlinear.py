@@ -215,6 +215,14 @@ class SteadySolver:
             self._bending_key = key
         return self.B
 
+    def residual_norm(self) -> float:
+        """||F|| at the problem's current state (the norm SNES monitors)."""
+        x = self.x.duplicate()
+        compat.petsc_vec(self.problem.u).copy(x)
+        self._F(None, x, self.b)
+        x.destroy()
+        return self.b.norm()
+
     def tangent(self, set_parameter, value: float) -> PETSc.Vec | None:
         """du/d(ln value) at the problem's state, a converged solve's, where ``set_parameter``
         sets the parameter (a speed fraction, a compliance) to ``value`` > 0: the solution of

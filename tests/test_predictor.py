@@ -77,3 +77,66 @@ def test_once_converged_below_vacuum_now_reaches_the_physical_state(overrides, t
     assert figures["converged"] and figures["air_pressure_min_Pa"] > 0.5 * 101.3e3
     assert figures["traction_ratio"] == pytest.approx(traction, rel=2e-2)
     assert figures["flying_height_m"] * 1e9 == pytest.approx(flying_nm, rel=1e-3)
+
+
+class _Path:
+    """A stand-in for SteadySolver that records each try's target and whether it starts from
+    the predicted state, failing every predicted try (tangent: ones; residual_norm: always
+    lower at the prediction, so the prediction is made)."""
+    prefix = "steady_"
+
+    def __init__(self, problem):
+        self.problem, self.tries, self.norms = problem, [], iter(range(1000, 0, -1))
+        self.accepted = compat.petsc_vec(problem.u).copy()
+
+    @property
+    def snes(self):
+        return self
+
+    def getConvergedReason(self):
+        return -5
+
+    def getIterationNumber(self):
+        return 3
+
+    def getLinearSolveIterations(self):
+        return 3
+
+    def residual_norm(self):
+        return float(next(self.norms))
+
+    def tangent(self, set_parameter, value):
+        t = self.accepted.duplicate()
+        t.set(1.0)
+        return t
+
+    def solve(self, what, **_):
+        from solver.nonlinear import SolveInfo, SolverError
+        u = compat.petsc_vec(self.problem.u).copy()
+        u.axpy(-1.0, self.accepted)
+        predicted = u.norm() > 0
+        self.tries.append((what.split(" at ")[1], predicted))
+        if predicted:
+            raise SolverError("stalled (test)", "stalled (test)")
+        compat.petsc_vec(self.problem.u).copy(self.accepted)
+        return SolveInfo(True, 3, "CONVERGED_FNORM_RELATIVE", 3, 3, 0.0)
+
+
+@pytest.mark.parametrize("path", ["speed", "compliance"])
+def test_a_predicted_try_that_fails_is_tried_again_from_the_state_alone(path):
+    """Every predicted try fails here: each is tried again at the same target from the last
+    converged state, before any step is shortened (the path is the one without a predictor)."""
+    scene = load_scene(None, COARSE + ["contact.compliance=1e3 Pa"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver, rejected = _Path(problem), []
+    if path == "speed":
+        steps = continuation._speed(problem, solver, scene, rejected=rejected)
+        targets = ["0.0625 of the scene's speed", "1 of the scene's speed", "1 of the scene's speed"]
+        predicted = [False, True, False]  # the first step from rest has no tangent
+    else:  # from the speed path's converged state, whose tangent the first step uses
+        steps = continuation._compliance(problem, solver, 1e3, rejected)
+        targets = ["P0 = 1e+04 Pa"] * 2 + ["P0 = 1000 Pa"] * 2
+        predicted = [True, False] * 2
+    assert solver.tries == list(zip(targets, predicted))
+    assert len(steps) == 2 and len(rejected) == predicted.count(True)
