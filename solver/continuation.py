@@ -1,10 +1,11 @@
 """Continuation paths to the steady state: contact stiffness (rigid model), then speed, then
 (soft asperities) the contact compliance at full speed.
 
-Every step warm-starts from the last converged state. The speed grows geometrically (the film
-thickness grows like U^(2/3), so equal ratios are equally hard); a failed step is undone and
-retried closer, a successful one lengthens the next, so no scene needs hand tuning. A path that
-cannot go on raises SolverError saying where it stopped.
+Every step warm-starts from the last converged state, moved along its tangent in the logarithm
+of the parameter (_predict). The speed grows geometrically (the film thickness grows like
+U^(2/3), so equal ratios are equally hard); a failed step, or one that converges below vacuum,
+is undone and retried closer, a successful one lengthens the next, so no scene needs hand
+tuning. A path that cannot go on raises SolverError saying where it stopped.
 """
 from __future__ import annotations
 
@@ -39,8 +40,8 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     ``problem.retarget(scene)``: start_fraction = V_previous / V), the dry solve is skipped and
     the speed ramp begins there. 0 (the default) starts from rest as before. ``loose``: the
     final state is a starting point too (a coarse mesh's, solver.sequencing), solved to
-    STEP_RTOL like the intermediate ones, and its pressure is not checked for vacuum (the
-    state on the scene's mesh is)."""
+    STEP_RTOL like the intermediate ones. Every state the path accepts with air, the final one
+    included, is above vacuum (check_pressure): one below is undone like a failed step."""
     n = scene.numerics
     if problem.rigid and n.rigid_vi and problem.with_air:
         raise ValueError("numerics.rigid_vi = true: the VI is available for dry contact only "
@@ -68,8 +69,6 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
         problem.set_compliance(scene.contact.compliance)  # also after a failure
         if solver is not None:
             solver.destroy()
-    if problem.with_air and not loose:  # a starting point need not be physical, the end must
-        check_pressure(problem)
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
@@ -122,7 +121,9 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     converged one, up to 1 (from ``start`` > 0, a converged state at that fraction, the first
     try goes straight to 1 when within MAX_RATIO); a failed step is undone and retried with the
     square root of the ratio it tried (or, before the first success from rest, with a quarter of
-    the fraction). The failed tries are appended to ``rejected`` (their Newton and
+    the fraction), and so is one that converges below vacuum (a state on another branch than the
+    physical one). Each step after the first starts from a prediction (_predict); a predicted
+    try that fails is tried again from the state alone first. The failed tries are appended to ``rejected`` (their Newton and
     linear iterations and wall time: work done, though undone). ``final`` False: the state at
     full speed is a starting point too (solved to STEP_RTOL); ``at`` is added to the message of
     a stall (under which other settings the path ran)."""
@@ -138,9 +139,11 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                      and _predict(problem, solver, tangent, math.log(target / done)))
         start_try = time.perf_counter()
         try:
-            steps.append(solver.solve(f"steady solve at {target:.4g} of the scene's speed",
-                                      max_it=STEP_MAX_IT, stall=True,
-                                      rtol=None if target >= 1.0 and final else STEP_RTOL))
+            info = solver.solve(f"steady solve at {target:.4g} of the scene's speed",
+                                max_it=STEP_MAX_IT, stall=True,
+                                rtol=None if target >= 1.0 and final else STEP_RTOL)
+            check_pressure(problem)  # a state below vacuum is not on the physical branch
+            steps.append(info)
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)
@@ -218,9 +221,10 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
                      and _predict(problem, solver, tangent, math.log(target / done)))
         start_try = time.perf_counter()
         try:
-            steps.append(solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
-                                      stall=True,
-                                      rtol=None if target <= goal and final else STEP_RTOL))
+            info = solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
+                                stall=True, rtol=None if target <= goal and final else STEP_RTOL)
+            check_pressure(problem)
+            steps.append(info)
         except SolverError as err:
             rejected.append(_rejected(solver, start_try))
             _restore(problem, state)

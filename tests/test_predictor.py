@@ -140,3 +140,27 @@ def test_a_predicted_try_that_fails_is_tried_again_from_the_state_alone(path):
         predicted = [True, False] * 2
     assert solver.tries == list(zip(targets, predicted))
     assert len(steps) == 2 and len(rejected) == predicted.count(True)
+
+
+def test_a_converged_step_below_vacuum_is_rejected_and_retried_closer(monkeypatch):
+    """A continuation step that converges to a state below vacuum is on another branch than
+    the physical one (seen on the (500, 300) um full width's coarse level: a predicted jump to
+    1/2 of the speed converged with p = -4.3e5 Pa at the wrap exit, and the scene's mesh then
+    converged below vacuum too): it is undone like a failed one and the path goes on closer."""
+    scene = load_scene(None, COARSE)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver, rejected = _Path(problem), []
+    solver.tangent = lambda *_: None  # no prediction: every try converges
+    calls = []
+
+    def check(problem):
+        from solver.nonlinear import SolverError
+        calls.append(1)
+        if len(calls) == 1:
+            raise SolverError("the converged air pressure is -1 Pa <= 0 (test)")
+    monkeypatch.setattr(continuation, "check_pressure", check)
+    steps = continuation._speed(problem, solver, scene, rejected=rejected)
+    assert [t for t, _ in solver.tries] == [f"{s} of the scene's speed"
+                                            for s in ("0.0625", "0.01562", "0.25", "1")]
+    assert len(steps) == 3 and len(rejected) == 1
