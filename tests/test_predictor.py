@@ -16,6 +16,7 @@ from solver.scene import load_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
 import stress_test  # noqa: E402
+from test_stress import _StandIn  # noqa: E402
 
 COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
           "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
@@ -79,28 +80,14 @@ def test_once_converged_below_vacuum_now_reaches_the_physical_state(overrides, t
     assert figures["flying_height_m"] * 1e9 == pytest.approx(flying_nm, rel=1e-3)
 
 
-class _Path:
+class _Path(_StandIn):
     """A stand-in for SteadySolver that records each try's target and whether it starts from
     the predicted state, failing every predicted try (tangent: ones; residual_norm: always
     lower at the prediction, so the prediction is made)."""
-    prefix = "steady_"
 
     def __init__(self, problem):
         self.problem, self.tries, self.norms = problem, [], iter(range(1000, 0, -1))
         self.accepted = compat.petsc_vec(problem.u).copy()
-
-    @property
-    def snes(self):
-        return self
-
-    def getConvergedReason(self):
-        return -5
-
-    def getIterationNumber(self):
-        return 3
-
-    def getLinearSolveIterations(self):
-        return 3
 
     def residual_norm(self):
         return float(next(self.norms))
