@@ -123,10 +123,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     square root of the ratio it tried (or, before the first success from rest, with a quarter of
     the fraction), and so is one that converges below vacuum (a state on another branch than the
     physical one). Each step after the first starts from a prediction (_predict); a predicted
-    try that fails is tried again from the state alone first. The failed tries are appended to ``rejected`` (their Newton and
-    linear iterations and wall time: work done, though undone). ``final`` False: the state at
-    full speed is a starting point too (solved to STEP_RTOL); ``at`` is added to the message of
-    a stall (under which other settings the path ran)."""
+    try that fails is tried again from the state alone first. The failed tries are appended to
+    ``rejected`` (their Newton and linear iterations and wall time: work done, though undone).
+    ``final`` False: the state at full speed is a starting point too (solved to STEP_RTOL);
+    ``at`` is added to the message of a stall (under which other settings the path ran)."""
     rejected = [] if rejected is None else rejected
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
@@ -208,8 +208,9 @@ def _destroy(vec) -> None:
 
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
-    to COMPLIANCE_RATIO, a failed one undone and retried with the square root of the ratio it
-    tried. ``final`` False: the state at the goal is solved to STEP_RTOL too."""
+    to COMPLIANCE_RATIO, a failed one (or one below vacuum) undone and retried with the square
+    root of the ratio it tried; predicted in ln P0 like the speed path's steps (_predict).
+    ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     tangent = solver.tangent(problem.set_compliance, done)  # at full speed, just converged

@@ -119,7 +119,7 @@ def test_a_predicted_try_that_fails_is_tried_again_from_the_state_alone(path):
     solver, rejected = _Path(problem), []
     if path == "speed":
         steps = continuation._speed(problem, solver, scene, rejected=rejected)
-        targets = ["0.0625 of the scene's speed", "1 of the scene's speed", "1 of the scene's speed"]
+        targets = [f"{s} of the scene's speed" for s in ("0.0625", "1", "1")]
         predicted = [False, True, False]  # the first step from rest has no tangent
     else:  # from the speed path's converged state, whose tangent the first step uses
         steps = continuation._compliance(problem, solver, 1e3, rejected)
