@@ -135,18 +135,12 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     done, steps, tangent, predict = start, [], None, True
     while True:
         problem.set_speed(target)
-        predicted = (predict and tangent is not None
-                     and _predict(problem, solver, tangent, math.log(target / done)))
-        start_try = time.perf_counter()
+        predicted = predict and _predict(problem, solver, tangent, done, target)
         try:
-            info = solver.solve(f"steady solve at {target:.4g} of the scene's speed",
-                                max_it=STEP_MAX_IT, stall=True,
-                                rtol=None if target >= 1.0 and final else STEP_RTOL)
-            check_pressure(problem)  # a state below vacuum is not on the physical branch
-            steps.append(info)
+            steps.append(_try(problem, solver, state, rejected,
+                              f"steady solve at {target:.4g} of the scene's speed",
+                              rtol=None if target >= 1.0 and final else STEP_RTOL))
         except SolverError as err:
-            rejected.append(_rejected(solver, start_try))
-            _restore(problem, state)
             predict = not predicted  # a predicted try that failed is tried from the state alone
             if predicted:
                 continue
@@ -179,7 +173,23 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     return steps
 
 
-def _predict(problem, solver, tangent, log_ratio: float) -> bool:
+def _try(problem, solver, state, rejected: list, what: str, rtol: float | None) -> SolveInfo:
+    """One continuation step from the problem's current state, the parameter already set: Newton
+    (stopped early if it stalls), then the vacuum check (a state below vacuum is not on the
+    physical branch). On a SolverError the try goes into ``rejected``, the converged ``state``
+    is put back, and the error is raised again for the path to shorten its step."""
+    start_try = time.perf_counter()
+    try:
+        info = solver.solve(what, max_it=STEP_MAX_IT, stall=True, rtol=rtol)
+        check_pressure(problem)
+    except SolverError:
+        rejected.append(_rejected(solver, start_try))
+        _restore(problem, state)
+        raise
+    return info
+
+
+def _predict(problem, solver, tangent, done: float, target: float) -> bool:
     """The continuation's predictor, at the target's parameter: u += ln(target / done) t with t
     = du/d(ln parameter), the tangent at the last converged state (SteadySolver.tangent),
     unless the residual there is larger than at the state alone, which is then kept. True if
@@ -188,8 +198,9 @@ def _predict(problem, solver, tangent, log_ratio: float) -> bool:
     geometrically: on the default scene's coarse level, the first speed jump 1/16 -> 1 took 5
     Newton iterations from the prediction and stalled from the state alone; linear in the
     speed fraction, the prediction overshoots and the jump fails as well."""
-    if tangent is None:
+    if tangent is None:  # the first step, or no tangent (its linear solve failed)
         return False
+    log_ratio = math.log(target / done)
     u = compat.petsc_vec(problem.u)
     alone = solver.residual_norm()
     u.axpy(log_ratio, tangent)
@@ -218,17 +229,12 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
     while done > goal:
         target = max(goal, done / ratio)
         problem.set_compliance(target)
-        predicted = (predict and tangent is not None
-                     and _predict(problem, solver, tangent, math.log(target / done)))
-        start_try = time.perf_counter()
+        predicted = predict and _predict(problem, solver, tangent, done, target)
         try:
-            info = solver.solve(f"steady solve at P0 = {target:.4g} Pa", max_it=STEP_MAX_IT,
-                                stall=True, rtol=None if target <= goal and final else STEP_RTOL)
-            check_pressure(problem)
-            steps.append(info)
+            steps.append(_try(problem, solver, state, rejected,
+                              f"steady solve at P0 = {target:.4g} Pa",
+                              rtol=None if target <= goal and final else STEP_RTOL))
         except SolverError as err:
-            rejected.append(_rejected(solver, start_try))
-            _restore(problem, state)
             predict = not predicted  # a predicted try that failed is tried from the state alone
             if predicted:
                 continue

@@ -16,10 +16,7 @@ from solver.scene import load_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
 import stress_test  # noqa: E402
-from test_stress import _StandIn  # noqa: E402
-
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+from test_stress import COARSE, _StandIn  # noqa: E402
 
 
 def _converged(problem, solver, set_parameter, value):
