@@ -87,6 +87,7 @@ class TransientInfo:
     dt_largest_s: float
     rate_per_s: float
     wall_time_s: float
+    predicted_starts: int = 0  # Newton solves started from the prediction X0 + dt V0
 
 
 def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
@@ -116,6 +117,8 @@ class TransientSolver:
         self.problem, self.settings, self.prefix, self.observer = problem, settings, prefix, observer
         opts = PETSc.Options()
         self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
+        self.predict = opts.getBool(prefix + "predictor", True)
+        self.predictions = [0, 0]  # Newton starts from the prediction / from TS's own guess
         W, mesh = problem.W, problem.domain.mesh
         self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
         self.shift_v = fem.Constant(mesh, PETSc.ScalarType(0.0))
@@ -129,6 +132,7 @@ class TransientSolver:
         self.b = fem_petsc.create_vector(self.F)
         self.A = fem_petsc.create_matrix(self.J)
         self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
+        self._guess, self._guess_f = self.b.duplicate(), self.b.duplicate()
         self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
         self.ts = self._make_ts(problem.domain.comm)
         self._steady_count, self.rate = 0, np.inf
@@ -147,6 +151,8 @@ class TransientSolver:
         ts.setErrorIfStepFails(False)
         ts.setPostStep(self._post_step)
         ts.setFromOptions()
+        if self.predict:
+            ts.getSNES().setInitialGuess(self._initial_guess)
         if self.problem.with_air and not self.pressure_in_error:
             ts.setTolerances(*self._structural_tolerances(ts))
         return ts
@@ -215,6 +221,24 @@ class TransientSolver:
         fem_petsc.assemble_matrix(A, self.J, self.problem.bcs)
         A.assemble()
 
+    def _initial_guess(self, snes, x) -> None:
+        """Newton's start for a step: the last accepted state moved along its rate,
+        X0 + dt V0, where its residual is below that of TS's own guess in ``x`` (X0, which
+        TSALPHA2 takes as it is; in a restart's second half step the first one's state).
+        From 0.24 of the speed on, the full width's fastest pressure change sits past the
+        wrap exit (runs/recorded/benchmark_transient.txt), and starting each step where the
+        state stood made Newton fail there and the TS shorten the step."""
+        ts = self.ts
+        x0, v0 = ts.getSolution2()
+        self._guess.waxpy(ts.getTimeStep(), v0, x0)
+        snes.computeFunction(x, self._guess_f)
+        own = self._guess_f.norm()
+        snes.computeFunction(self._guess, self._guess_f)
+        better = self._guess_f.norm() < own
+        if better:
+            self._guess.copy(x)
+        self.predictions[0 if better else 1] += 1
+
     def _post_step(self, ts) -> None:
         t = ts.getTime()
         dt = t - ts.getPrevTime()
@@ -267,7 +291,8 @@ class TransientSolver:
         info = TransientInfo(reason >= 0, steady, reason, reason_name(reason, PETSc.TS), ts.getTime(),
                              ts.getStepNumber(), ts.getStepRejections(), ts.getSNESFailures(),
                              ts.getSNESIterations(), ts.getKSPIterations(),
-                             float(self.dt_range[0]), float(self.dt_range[1]), float(self.rate), wall)
+                             float(self.dt_range[0]), float(self.dt_range[1]), float(self.rate), wall,
+                             self.predictions[0])
         if not info.converged:
             raise SolverError(
                 f"transient run failed: TS reason {reason} ({info.reason_name}) at t = "

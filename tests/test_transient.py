@@ -234,3 +234,41 @@ def test_benchmark_transient_prints_both_solves(tmp_path, capsys):
         assert "transient TS: CONVERGED_TIME at t = 2e-06 s" in text and "against the steady solve" in text
         assert (tmp_path / "history.csv").exists()
     assert not PETSc.Options().hasName("transient_ts_rtol")
+
+
+def test_predictor_saves_newton_iterations_to_the_same_state(tmp_path):
+    """The narrow scene's first 20 us from the dry contact at rest at full speed from t = 0
+    (the benchmark's loose step tolerances; under its ramp Newton takes 2 iterations a step
+    either way), with each step's Newton started from the prediction X0 + dt V0 where it
+    lowers the residual (the default) and from X0 alone (-transient_predictor 0): the same
+    steps to the same state (to the Newton tolerance), the prediction taken at most steps,
+    fewer Newton iterations."""
+    from solver.pipeline import solve_transient
+    bench = benchmark_transient()
+    comm = MPI.COMM_WORLD
+    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
+                              "transient.speed_schedule="])
+    opts = PETSc.Options()
+    for key, value in bench.LOOSE.items():
+        opts[key] = value
+    runs = {}
+    try:
+        for predict in (True, False):
+            opts["transient_predictor"] = predict
+            out = comm.bcast(str(tmp_path / str(predict)), root=0)
+            result = solve_transient(scene, comm, out)
+            runs[predict] = result.transient, result.problem.u.x.array.copy()
+    finally:
+        for key in ("transient_predictor", *bench.LOOSE):
+            opts.delValue(key)
+    (on, u_on), (off, u_off) = runs[True], runs[False]
+    diff = comm.allreduce(float(np.abs(u_on - u_off).max()), op=MPI.MAX)
+    scale = comm.allreduce(float(np.abs(u_off).max()), op=MPI.MAX)
+    print(f"predictor: {on.newton_iterations} Newton its ({on.predicted_starts} predicted starts "
+          f"in {on.steps} steps), without: {off.newton_iterations}; state difference "
+          f"{diff / scale:.1e}")
+    assert (on.steps, on.rejected_steps) == (off.steps, off.rejected_steps)
+    assert on.time_s == pytest.approx(off.time_s, rel=1e-12)
+    assert diff < 1e-6 * scale
+    assert off.predicted_starts == 0 and on.predicted_starts > on.steps // 2
+    assert on.newton_iterations < off.newton_iterations
