@@ -236,31 +236,30 @@ def test_benchmark_transient_prints_both_solves(tmp_path, capsys):
     assert not PETSc.Options().hasName("transient_ts_rtol")
 
 
-def test_predictor_saves_newton_iterations_to_the_same_state(tmp_path):
+def test_predictor_saves_newton_iterations_to_the_same_state():
     """The narrow scene's first 20 us from the dry contact at rest at full speed from t = 0
     (the benchmark's loose step tolerances; under its ramp Newton takes 2 iterations a step
     either way), with each step's Newton started from the prediction X0 + dt V0 where it
     lowers the residual (the default) and from X0 alone (-transient_predictor 0): the same
     steps to the same state (to the Newton tolerance), the prediction taken at most steps,
     fewer Newton iterations."""
-    from solver.pipeline import solve_transient
+    from solver.pipeline import dry_state
     bench = benchmark_transient()
-    comm = MPI.COMM_WORLD
     scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
                               "transient.speed_schedule="])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    comm = problem.domain.comm
+    start = dry_state(problem, scene)
     opts = PETSc.Options()
-    for key, value in bench.LOOSE.items():
-        opts[key] = value
     runs = {}
-    try:
-        for predict in (True, False):
-            opts["transient_predictor"] = predict
-            out = comm.bcast(str(tmp_path / str(predict)), root=0)
-            result = solve_transient(scene, comm, out)
-            runs[predict] = result.transient, result.problem.u.x.array.copy()
-    finally:
-        for key in ("transient_predictor", *bench.LOOSE):
-            opts.delValue(key)
+    for predict in (True, False):
+        prefix = f"predictor_{predict:d}_"
+        for key, value in bench.LOOSE.items():
+            opts[prefix + key.removeprefix("transient_")] = value
+        opts[prefix + "predictor"] = predict
+        solver = TransientSolver(problem, scene.transient, prefix=prefix)
+        solver.set_state(start)
+        runs[predict] = solver.solve(), problem.u.x.array.copy()
     (on, u_on), (off, u_off) = runs[True], runs[False]
     diff = comm.allreduce(float(np.abs(u_on - u_off).max()), op=MPI.MAX)
     scale = comm.allreduce(float(np.abs(u_off).max()), op=MPI.MAX)
