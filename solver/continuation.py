@@ -122,9 +122,9 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     try goes straight to 1 when within MAX_RATIO); a failed step is undone and retried with the
     square root of the ratio it tried (or, before the first success from rest, with a quarter of
     the fraction), and so is one that converges below vacuum (a state on another branch than the
-    physical one). Each step after the first starts from a prediction (_predict); a predicted
-    try that fails is tried again from the state alone first. The failed tries are appended to
-    ``rejected`` (their Newton and linear iterations and wall time: work done, though undone).
+    physical one). Each step after the first starts from a prediction (_step). The failed
+    tries are appended to ``rejected`` (their Newton and linear iterations and wall time: work
+    done, though undone).
     ``final`` False: the state at full speed is a starting point too (solved to STEP_RTOL);
     ``at`` is added to the message of a stall (under which other settings the path ran)."""
     rejected = [] if rejected is None else rejected
@@ -132,18 +132,14 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
     target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
-    done, steps, tangent, predict = start, [], None, True
+    done, steps, tangent = start, [], None
     while True:
         problem.set_speed(target)
-        predicted = predict and _predict(problem, solver, tangent, done, target)
         try:
-            steps.append(_try(problem, solver, state, rejected,
-                              f"steady solve at {target:.4g} of the scene's speed",
-                              rtol=None if target >= 1.0 and final else STEP_RTOL))
+            steps.append(_step(problem, solver, state, rejected, tangent, done, target,
+                               f"steady solve at {target:.4g} of the scene's speed",
+                               rtol=None if target >= 1.0 and final else STEP_RTOL))
         except SolverError as err:
-            predict = not predicted  # a predicted try that failed is tried from the state alone
-            if predicted:
-                continue
             if done == 0.0:
                 target /= 4
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
@@ -161,7 +157,7 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                     f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
-        done, predict = target, True
+        done = target
         if done >= 1.0:
             break
         _destroy(tangent)
@@ -171,6 +167,21 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     _destroy(tangent)
     problem.sync()
     return steps
+
+
+def _step(problem, solver, state, rejected: list, tangent, done: float, target: float,
+          what: str, rtol: float | None) -> SolveInfo:
+    """One continuation step to ``target`` (the parameter already set) from ``done``'s converged
+    ``state``: from the prediction (_predict) where one is made, and if that try fails, from the
+    state alone (a prediction can lead Newton astray where the state alone converges), before
+    the path shortens its step. Each failed try is in ``rejected``; the last one's SolverError
+    is raised."""
+    if _predict(problem, solver, tangent, done, target):
+        try:
+            return _try(problem, solver, state, rejected, what, rtol)
+        except SolverError:
+            pass  # _try has put the state back
+    return _try(problem, solver, state, rejected, what, rtol)
 
 
 def _try(problem, solver, state, rejected: list, what: str, rtol: float | None) -> SolveInfo:
@@ -193,8 +204,7 @@ def _predict(problem, solver, tangent, done: float, target: float) -> bool:
     """The continuation's predictor, at the target's parameter: u += ln(target / done) t with t
     = du/d(ln parameter), the tangent at the last converged state (SteadySolver.tangent),
     unless the residual there is larger than at the state alone, which is then kept. True if
-    the prediction was made (a path whose predicted try fails tries the same target again from
-    the state alone, before it shortens the step). In the logarithm because the paths step
+    the prediction was made. In the logarithm because the paths step
     geometrically: on the default scene's coarse level, the first speed jump 1/16 -> 1 took 5
     Newton iterations from the prediction and stalled from the state alone; linear in the
     speed fraction, the prediction overshoots and the jump fails as well."""
@@ -220,24 +230,19 @@ def _destroy(vec) -> None:
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
     to COMPLIANCE_RATIO, a failed one (or one below vacuum) undone and retried with the square
-    root of the ratio it tried; predicted in ln P0 like the speed path's steps (_predict).
+    root of the ratio it tried; predicted in ln P0 like the speed path's steps (_step).
     ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
     tangent = solver.tangent(problem.set_compliance, done)  # at full speed, just converged
-    predict = True
     while done > goal:
         target = max(goal, done / ratio)
         problem.set_compliance(target)
-        predicted = predict and _predict(problem, solver, tangent, done, target)
         try:
-            steps.append(_try(problem, solver, state, rejected,
-                              f"steady solve at P0 = {target:.4g} Pa",
-                              rtol=None if target <= goal and final else STEP_RTOL))
+            steps.append(_step(problem, solver, state, rejected, tangent, done, target,
+                               f"steady solve at P0 = {target:.4g} Pa",
+                               rtol=None if target <= goal and final else STEP_RTOL))
         except SolverError as err:
-            predict = not predicted  # a predicted try that failed is tried from the state alone
-            if predicted:
-                continue
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
                 # err's own advice (a finer mesh) does not hold here: only its diagnosis
@@ -251,7 +256,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
                                   f"Newton steps).") from None
             continue
         compat.petsc_vec(problem.u).copy(state)
-        done, predict = target, True
+        done = target
         ratio = min(ratio**1.5, COMPLIANCE_RATIO)
         _destroy(tangent)
         tangent = solver.tangent(problem.set_compliance, done) if done > goal else None

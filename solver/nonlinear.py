@@ -139,6 +139,7 @@ class SteadySolver:
                 self.A.setOption(option, True)
         self.x = self.b.duplicate()
         self._offset = self.b.duplicate()
+        self._state = self.b.duplicate()  # the problem's state, for residual_norm
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(prefix)
         snes.setFunction(self._F, self.b)
@@ -217,10 +218,8 @@ class SteadySolver:
 
     def residual_norm(self) -> float:
         """||F|| at the problem's current state (the norm SNES monitors)."""
-        x = self.x.duplicate()
-        compat.petsc_vec(self.problem.u).copy(x)
-        self._F(None, x, self.b)
-        x.destroy()
+        compat.petsc_vec(self.problem.u).copy(self._state)
+        self._F(None, self._state, self.b)
         return self.b.norm()
 
     def tangent(self, set_parameter, value: float) -> PETSc.Vec | None:
@@ -253,7 +252,7 @@ class SteadySolver:
     def destroy(self) -> None:
         """Free the PETSc objects (the factorisation, both matrices) now: the SNES holds this
         solver's callbacks, a reference cycle that Python's collector does not see into."""
-        for obj in (self.snes, self.A, self.B, self.b, self.x, self._offset):
+        for obj in (self.snes, self.A, self.B, self.b, self.x, self._offset, self._state):
             obj.destroy()
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
