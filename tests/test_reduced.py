@@ -102,10 +102,11 @@ def test_workspace_error_is_retried_with_a_larger_margin():
 
 
 def test_diagonal_only_rows_by_value():
-    """Rows kept: any nonzero value off the diagonal. Dropped: only the diagonal is nonzero,
-    explicit zeros off it included (what dolfinx leaves in a Dirichlet row's pattern)."""
+    """Rows kept: any nonzero value off the diagonal, however small. Dropped: only the diagonal
+    is nonzero, explicit zeros off it included (what dolfinx leaves in a Dirichlet row's
+    pattern). The matrix itself is left as it was."""
     comm = MPI.COMM_WORLD
-    n_local = 4
+    n_local = 6
     A = PETSc.Mat().createAIJ(((n_local, None), (n_local, None)), nnz=3, comm=comm)
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
     r0, _ = A.getOwnershipRange()
@@ -116,6 +117,13 @@ def test_diagonal_only_rows_by_value():
     A.setValue(r0 + 2, r0 + 2, 3.0)
     A.setValue(r0 + 2, (r0 + n_local) % n, -1.0)              # coupled (off-rank on 2 ranks)
     A.setValue(r0 + 3, r0, 4.0)                               # no diagonal, coupled: kept
+    A.setValue(r0 + 4, r0 + 4, 1e10)
+    A.setValue(r0 + 4, r0 + 5, 1e-300)                        # tiny but nonzero: kept
+    A.setValue(r0 + 5, r0 + 5, 0.0)
+    A.setValue(r0 + 5, (r0 + n_local + 1) % n, 5.0)           # zero diagonal, coupled: kept
     A.assemble()
+    before = A.getValuesCSR()
     assert list(diagonal_only_rows(A)) == [0, 1]
+    after = A.getValuesCSR()
+    assert all((x == y).all() for x, y in zip(before, after))
     A.destroy()
