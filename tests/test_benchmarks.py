@@ -65,7 +65,61 @@ def test_every_setting_has_a_unique_name_and_valid_overrides():
     from solver.scene import load_scene
     base = load_scene(None, []).numerics
     sizes = {k: getattr(base, k) for k in wp.SIZES}
-    names = [name for name, _, _ in wp.settings(sizes)]
+    names = [name for name, _, _ in wp.settings(sizes, base.growth)]
     assert len(names) == len(set(names)) and names[0] == "default"
-    for name, overrides, _ in wp.settings(sizes):
+    assert f"growth {base.growth:g}" not in names  # the default's own grading is the default
+    for name, overrides, _ in wp.settings(sizes, base.growth):
         load_scene(None, overrides)  # raises SceneError on a bad override
+
+
+def _run(scene, traction=0.35, converged=True):
+    return {**_summary(traction, [1.0, 2.0]), "converged": converged, "scene": scene}
+
+
+def _scene(tension=0.7, growth=1.5):
+    return {"tape": {}, "roller": {}, "operation": {"tension": tension}, "air": {},
+            "contact": {}, "analysis": {}, "numerics": {"growth": growth}, "output": {}}
+
+
+def _write(tmp_path, sweep):
+    path = tmp_path / "work_precision.json"
+    path.write_text(__import__("json").dumps(sweep))
+    return path
+
+
+def test_borrowed_reference_levels_of_the_same_scene_and_discretisation(tmp_path):
+    """A sweep about another mesh takes an earlier sweep's three levels; where that sweep ran
+    this sweep's default too, the figures must agree (the same code)."""
+    earlier = {name: _run(_scene(growth=1.3), 0.353) for name, _ in wp.REFERENCE}
+    earlier["growth 1.5"] = _run(_scene(growth=1.5), 0.35545)
+    levels, note = wp.borrowed_reference(_write(tmp_path, earlier), _run(_scene(), 0.35545))
+    assert list(levels) == [name for name, _ in wp.REFERENCE]
+    assert "'growth 1.5' is this default" in note
+    del earlier["growth 1.5"]
+    _, note = wp.borrowed_reference(_write(tmp_path, earlier), _run(_scene(), 0.35545))
+    assert "not checked" in note
+
+
+@pytest.mark.parametrize("case", ["another tension", "another code", "default failed"])
+def test_borrowed_reference_refused(tmp_path, case):
+    earlier = {name: _run(_scene(growth=1.3), 0.353) for name, _ in wp.REFERENCE}
+    earlier["growth 1.5"] = _run(_scene(growth=1.5), 0.35545)
+    default = _run(_scene(), 0.35545)
+    if case == "another tension":
+        earlier["ref 0.5"]["scene"] = _scene(tension=0.5, growth=1.3)
+    elif case == "another code":
+        earlier["growth 1.5"]["traction_ratio"] = 0.35546
+    else:
+        default = {"converged": False, "message": "stalled"}
+    with pytest.raises(SystemExit, match="ref 0.5|the code changed|did not converge"):
+        wp.borrowed_reference(_write(tmp_path, earlier), default)
+
+
+@pytest.mark.parametrize("job_s, cheaper", [(12.0, True), (13.0, False), (14.0, False), (16.0, False)])
+def test_a_setting_is_cheaper_only_when_quicker_than_every_run_of_the_default(job_s, cheaper):
+    table = [{"setting": name, "converged": True, "job_s": t}
+             for name, t in zip(("default", *wp.REPEATS), (15.7, 13.9, 14.6))]
+    note = wp.noise_note({"setting": "h_wrap, h_free x2", "job_s": job_s}, table)
+    assert ("Quicker than every run" in note) == cheaper  # by more than 15.7 - 13.9 s
+    assert "13.9-15.7 s over its 3 runs" in note
+    assert "not known" in wp.noise_note({"setting": "x", "job_s": 1.0}, table[:1])

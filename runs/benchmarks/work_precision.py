@@ -3,7 +3,7 @@
 the grading, the element degree, the interior-penalty parameter and the linear solver.
 
     python work_precision.py [SCENE.toml] [--ranks 2] [--out DIR] [--only NAME ...]
-        [--timeout 900] [--report] [--set table.key=value ...]
+        [--timeout 900] [--report] [--set table.key=value ...] [--reference JSON]
 
 Every setting is one run of runs/run_full_width.py under ``mpirun -n RANKS`` (fields off), so
 each has the same start-up cost a user pays and its own peak memory. The reference is the
@@ -12,7 +12,9 @@ factor): each figure is Richardson-extrapolated from those three when they are i
 asymptotic range (monotone, observed order in [0.5, 8]), else the finest of them is the
 reference and the printed table says so. The per-land contact load error is
 max_i |F_i - F_i,ref| / max_i |F_i,ref| over the contact forces of the lands in the wrap,
-against the finest level.
+against the finest level. With ``--reference JSON`` (an earlier sweep's work_precision.json of
+the same scene), that sweep's three levels are the reference and none is run here: a sweep about
+another mesh of the scene, where that mesh refined has no reference of its own.
 
 Writes DIR/work_precision.json (all raw summaries; rerunning into DIR skips finished
 settings), DIR/work_precision.csv, DIR/work_precision.png (error against solve time, log-log)
@@ -38,6 +40,11 @@ from solver import refinement  # noqa: E402  (pure Python: no MPI in this driver
 SIZES = refinement.SIZES
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 REFERENCE = (("default", 1.0), ("ref 0.707", 2 ** -0.5), ("ref 0.5", 0.5))
+# The default runs 1 + len(REPEATS) times: the spread of its job times is the sweep's noise, and a
+# setting is only called cheaper than the default when it ran quicker than the quickest of them
+# by more than that spread.
+REPEATS = ("default, again", "default, once more")
+GROWTHS = (1.2, 1.3, 1.5)  # the gradings swept, the scene's own left out
 BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
 EXTRAPOLATED = "Richardson"  # how a reference figure that was extrapolated is described
 
@@ -47,8 +54,9 @@ def mesh(factor: float, base: dict) -> list[str]:
     return refinement.scaled_overrides(base, factor)
 
 
-def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
-    """(name, --set overrides, PETSc options) of every setting swept, the scene's own first."""
+def settings(base: dict, growth: float) -> list[tuple[str, list[str], list[str]]]:
+    """(name, --set overrides, PETSc options) of every setting swept, the scene's own first;
+    ``base`` the scene's mesh sizes [m], ``growth`` its grading."""
     n = base
     return [
         ("default", [], []),
@@ -57,8 +65,7 @@ def settings(base: dict) -> list[tuple[str, list[str], list[str]]]:
         ("mesh x2", mesh(2.0, n), []),
         ("h_land_edge x1.5", [f"numerics.h_land_edge={1.5 * n['h_land_edge']!r}"], []),
         ("h_land_edge x2", [f"numerics.h_land_edge={2 * n['h_land_edge']!r}"], []),
-        ("growth 1.2", ["numerics.growth=1.2"], []),
-        ("growth 1.5", ["numerics.growth=1.5"], []),
+        *((f"growth {g:g}", [f"numerics.growth={g:g}"], []) for g in GROWTHS if g != growth),
         ("h_groove x2", [f"numerics.h_groove={2 * n['h_groove']!r}"], []),
         ("h_wrap, h_free x2", [f"numerics.h_wrap={2 * n['h_wrap']!r}",
                                f"numerics.h_free={2 * n['h_free']!r}"], []),
@@ -126,12 +133,13 @@ def richardson(values, ratio):
     return order, value if 0.5 <= order <= 8 else values[-1]
 
 def reference(results: dict) -> dict:
-    """Reference value of every figure, the finest level's land forces and how each was got."""
-    levels = [results[name] for name, _ in REFERENCE]
+    """Reference value of every figure, the finest level's land forces and how each was got,
+    from the REFERENCE levels in ``results``."""
+    levels = [results.get(name, {"message": "not run"}) for name, _ in REFERENCE]
     failed = [name for (name, _), lv in zip(REFERENCE, levels) if not lv.get("converged")]
     if failed:
         sys.exit(f"work_precision: reference level(s) {', '.join(failed)} did not converge: "
-                 f"{results[failed[0]].get('message', '')}")
+                 f"{levels[[n for n, _ in REFERENCE].index(failed[0])].get('message', '')}")
     ref = {"how": {}, "lands": _land_forces(levels[-1]), "uncertainty": {}}
     for key in FIGURES:
         order, value = richardson([lv[key] for lv in levels], 2 ** 0.5)
@@ -192,6 +200,39 @@ def rows(results: dict, names: list[str], ref: dict) -> list[dict]:
     return table
 
 
+SAME_FIGURES = 1e-6  # relative: far below BUDGET, far above Newton's tolerance across ranks
+PHYSICAL = ("tape", "roller", "operation", "air", "contact", "analysis")  # the scene, not its mesh
+
+
+def borrowed_reference(path: Path, default: dict) -> tuple[dict, str]:
+    """(The REFERENCE levels, a line saying what was checked) of an earlier sweep's
+    work_precision.json at ``path``. They must be of this sweep's scene (every table but the
+    mesh's, against this sweep's ``default`` summary) and, where that sweep ran this sweep's
+    default setting too, of the same discretisation: the summary figures must agree to
+    SAME_FIGURES, else the code has changed since and its levels must be run again."""
+    other = json.loads(Path(path).read_text())
+    mine = default.get("scene")
+    if not default.get("converged") or mine is None:
+        sys.exit(f"work_precision: this sweep's default did not converge: {default.get('message', '')}")
+    for name, _ in REFERENCE:
+        theirs = other.get(name, {}).get("scene")
+        if theirs is None or any(theirs[k] != mine[k] for k in PHYSICAL):
+            sys.exit(f"work_precision: --reference {path}: its level '{name}' is missing or of "
+                     f"another scene (tables {', '.join(PHYSICAL)} must match)")
+    same = [n for n, s in other.items() if s.get("converged") and s.get("scene") == mine]
+    for name in same:
+        for key in FIGURES:
+            if abs(other[name][key] - default[key]) > SAME_FIGURES * abs(default[key]):
+                sys.exit(f"work_precision: --reference {path}: its setting '{name}' is this "
+                         f"sweep's default but gave {key} = {other[name][key]!r} against "
+                         f"{default[key]!r}: another discretisation (the code changed); run "
+                         f"the reference levels again")
+    note = (f"# reference levels from {path}" + (f"; its setting '{same[0]}' is this default, "
+            f"the same figures to {SAME_FIGURES:g}" if same else "; none of its settings is this default: "
+            "the discretisation was not checked"))
+    return {name: other[name] for name, _ in REFERENCE}, note
+
+
 def write_csv(path: Path, table: list[dict]) -> None:
     keys = list(dict.fromkeys(k for row in table for k in row))
     with open(path, "w", newline="") as f:
@@ -237,14 +278,29 @@ def print_table(table: list[dict], ref: dict) -> None:
     print("\nReference: " + "; ".join(f"{k} = {ref[k]:.6g} ({ref['how'][k]}, uncertainty "
                                       f"{unc[k]:.2%})" for k in FIGURES)
           + f"; land contact forces: finest level (uncertainty {unc['land_contact_force']:.2%}).")
-    ok = [r for r in table if r["converged"] and r["bound"] <= BUDGET and not r["setting"].startswith("ref")]
+    ok = [r for r in table if r["converged"] and r["bound"] <= BUDGET
+          and not r["setting"].startswith("ref") and r["setting"] not in REPEATS]
     if ok:
         best = min(ok, key=lambda r: r["job_s"])
         print(f"Cheapest setting within {BUDGET:.0%} on every figure, the reference's uncertainty "
               f"added: {best['setting']} (job {best['job_s']:.1f} s, max error {best['err_max']:.2%}, "
               f"with the uncertainty {best['bound']:.2%}).")
+        print(noise_note(best, table))
     else:
         print(f"No setting is within {BUDGET:.0%} on every figure.")
+
+
+def noise_note(best: dict, table: list[dict]) -> str:
+    """Whether ``best`` ran quicker than every run of the default (the default and REPEATS) by
+    more than their spread."""
+    runs = [r["job_s"] for r in table if r["converged"] and r["setting"] in ("default", *REPEATS)]
+    if len(runs) < 2:
+        return "The default ran once: the sweep's noise is not known."
+    spread = f"{min(runs):.1f}-{max(runs):.1f} s over its {len(runs)} runs"
+    if best["setting"] == "default" or best["job_s"] >= 2 * min(runs) - max(runs):
+        return (f"Within the noise of the default's own job times ({spread}): no setting within "
+                f"the budget is shown to be cheaper; only alternating runs side by side can tell.")
+    return f"Quicker than every run of the default by more than their spread ({spread})."
 
 
 def main() -> None:
@@ -256,30 +312,43 @@ def main() -> None:
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per run")
     parser.add_argument("--report", action="store_true", help="only print the table from DIR")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--reference", help="an earlier sweep's work_precision.json of the same "
+                        "scene whose reference levels this sweep uses instead of its own (a "
+                        "sweep about another mesh of it)")
     args = parser.parse_args()
     from solver.scene import load_scene
-    base = load_scene(args.scene, args.overrides).numerics
-    base = refinement.mesh_sizes(base)
+    numerics = load_scene(args.scene, args.overrides).numerics
+    base = refinement.mesh_sizes(numerics)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     store = out / "work_precision.json"
     results = json.loads(store.read_text()) if store.exists() else {}
-    sweep = settings(base)
-    plan = sweep[:1] + [(n, mesh(f, base), []) for n, f in REFERENCE[1:]] + sweep[1:]
+    sweep = settings(base, numerics.growth)
+    own_levels = [] if args.reference else [(n, mesh(f, base), []) for n, f in REFERENCE[1:]]
+    plan = sweep[:1] + [(n, [], []) for n in REPEATS] + own_levels + sweep[1:]
     for name, overrides, petsc in plan:
-        wanted = args.only is None or name in args.only or name in dict(REFERENCE)
+        wanted = (args.only is None or name in args.only or name in dict(REFERENCE)
+                  or name in REPEATS)
         if name in results or not wanted or args.report:
             continue
         print(f"[work_precision] {name} ...", file=sys.stderr, flush=True)
         results[name] = run_one(args.scene, args.ranks, args.overrides + overrides, petsc, args.timeout)
         store.write_text(json.dumps(results, indent=1))
     names = [n for n, _, _ in plan if n in results]
-    ref = reference(results)
+    note = ""
+    if args.reference:
+        levels, note = borrowed_reference(args.reference, results.get("default", {}))
+        ref = reference(levels)
+    else:
+        ref = reference(results)
     table = rows(results, names, ref)
     write_csv(out / "work_precision.csv", table)
     plot(out / "work_precision.png", table, f"{args.scene or 'default scene'}, {args.ranks} ranks")
     print(f"# work_precision.py {args.scene or '(default scene)'} --ranks {args.ranks} "
-          f"{' '.join('--set ' + o for o in args.overrides)}")
+          f"{' '.join('--set ' + o for o in args.overrides)}"
+          f"{' --reference ' + args.reference if args.reference else ''}")
+    if note:
+        print(note)
     print_table(table, ref)
 
 
