@@ -42,8 +42,9 @@ class GeometryTags:
 
 def x_pieces(p):
     """Node coordinates [m] of the three x-pieces [0, L1], [L1, L2], [L2, Lx]: ``h_wrap_line``
-    at the entry line L1, ``h_wrap_exit`` (default ``h_wrap_line``) at the exit line L2."""
-    g, hl = p.growth, p.h_wrap_line
+    at the entry line L1, ``h_wrap_exit`` (default ``h_wrap_line``) at the exit line L2, graded
+    at ``growth_x`` (default ``growth``)."""
+    g, hl = (p.growth if p.growth_x is None else p.growth_x), p.h_wrap_line
     he = hl if p.h_wrap_exit is None else p.h_wrap_exit
     return [graded_nodes(0.0, p.wrap_start, p.h_free, hl, p.h_free, g),
             graded_nodes(p.wrap_start, p.wrap_end, hl, he, p.h_wrap, g),

@@ -40,9 +40,10 @@ _SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free"
 def _check_sizes(p, land_width, groove_width):
     """Mesh sizes against each other and against the lengths they must resolve."""
     _check_positive(p, _SIZES)
-    g = p.growth
-    ok = isinstance(g, (int, float)) and math.isfinite(g) and 1.0 <= g <= 2.0
-    _require(ok, "growth", g, "must be a number in [1, 2]", unit="")
+    for name in ("growth", "growth_x") if p.growth_x is not None else ("growth",):
+        g = getattr(p, name)
+        ok = isinstance(g, (int, float)) and math.isfinite(g) and 1.0 <= g <= 2.0
+        _require(ok, name, g, "must be a number in [1, 2]", unit="")
     _require(p.h_land_edge <= 0.5 * land_width, "h_land_edge", p.h_land_edge,
              f"must be <= land_width/2 = {0.5 * land_width:g} m")
     if groove_width is not None:
@@ -95,7 +96,7 @@ class FullWidthGeometry:
     inside lands, ``h_groove`` inside grooves, ``h_wrap_line`` at the wrap lines
     (``h_wrap_exit``, if not None, at the exit line x = wrap_end instead),
     ``h_wrap`` inside the wrap, ``h_free`` outside it; ``growth`` in [1, 2] bounds
-    the ratio of neighbouring cell sizes.
+    the ratio of neighbouring cell sizes (``growth_x``, if not None, along x instead).
     """
 
     length: float
@@ -115,6 +116,7 @@ class FullWidthGeometry:
     h_wrap: float = 400e-6
     h_free: float = 400e-6
     growth: float = 1.3
+    growth_x: Optional[float] = None
 
     def __post_init__(self):
         _check_positive(self, ("length", "width", "land_width", "groove_width",
@@ -168,6 +170,7 @@ class SingleLandGeometry:
     h_wrap: float = 400e-6
     h_free: float = 400e-6
     growth: float = 1.3
+    growth_x: Optional[float] = None
 
     def __post_init__(self):
         _check_positive(self, ("length", "land_width", "groove_width", "wrap_start", "wrap_end"))

@@ -68,12 +68,32 @@ def wrap_exit_size(scene: Scene) -> float:
     return n.h_wrap_line / (TRANSIENT_EXIT_RATIO if scene.analysis.kind == "transient" else 1.0)
 
 
+TRANSIENT_GROWTH_X = 1.3  # the largest x grading of a transient run that leaves it unset
+
+
+def x_growth(scene: Scene) -> float:
+    """The largest ratio of neighbouring cell sizes along x: ``numerics.growth_x`` where set;
+    otherwise ``growth`` for a steady run and at most TRANSIENT_GROWTH_X for ``analysis.kind =
+    "transient"``. A transient start carries the exit's pressure spike 50-130 um downstream of
+    the exit line L2 as the film builds up; at growth 1.5 the cells there grow to 15-25 um, and
+    from 0.24 of the speed on Newton fails at the outermost lands' edges at every step the TS
+    tries (the default scene's adaptive transient crawled at 0.28 of its speed after 8 minutes).
+    At 1.3 along x it reaches the steady state (README, Transient runs;
+    runs/recorded/benchmark_transient.txt)."""
+    n = scene.numerics
+    if n.growth_x is not None:
+        return n.growth_x
+    if scene.analysis.kind == "transient":
+        return min(n.growth, TRANSIENT_GROWTH_X)
+    return n.growth
+
+
 def geometry_params(scene: Scene):
     """The geometry parameters of a scene (full-width or single-land cell)."""
     t, r, n = scene.tape, scene.roller, scene.numerics
     sizes = dict(h_land_edge=n.h_land_edge, h_groove_edge=n.h_groove_edge, h_land=n.h_land,
                  h_groove=n.h_groove, h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,
-                 h_free=n.h_free, growth=n.growth)
+                 h_free=n.h_free, growth=n.growth, growth_x=x_growth(scene))
     if scene.analysis.domain == "single-land":
         return SingleLandGeometry(length=t.length, land_width=r.land_width, groove_width=r.groove_width,
                                   wrap_start=r.wrap_start, wrap_end=r.wrap_end, **sizes)

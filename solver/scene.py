@@ -229,6 +229,9 @@ class Numerics(_Params):
     h_wrap: float = _q(400e-6, "length", gt=0, doc="largest cell along x inside the wrap")
     h_free: float = _q(400e-6, "length", gt=0, doc="largest cell along x outside the wrap")
     growth: float = _q(1.5, ge=1.0, le=2.0, doc="largest ratio of neighbouring cell sizes")
+    growth_x: float | None = _q(None, ge=1.0, le=2.0, optional=True,
+                                doc="the same along x alone; default growth, at most 1.3 for "
+                                "analysis.kind = 'transient' (solver.mesh.x_growth)")
     degree: int = _int(2, ge=2, le=4, doc="Lagrange degree of the deflection (C0 interior penalty)")
     pressure_degree: int = _int(2, ge=1, le=3, doc="Lagrange degree of the air pressure (Q1 "
                                 "converges at first order only: runs/recorded/refinement_default_q*.txt)")
@@ -348,7 +351,8 @@ class Scene:
 
 # Optional parameters added after sweep tables were recorded: left out of a scene's identity while
 # unset (None means the behaviour from before they existed), so those tables still resume.
-LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"))
+LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"),
+                  ("numerics", "growth_x"))
 # How the steady state is reached, not which state it is (the same to solver tolerance): never
 # part of a scene's identity.
 SOLVER_PATH = (("numerics", "coarse_mesh"),)

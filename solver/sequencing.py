@@ -124,12 +124,15 @@ def transfer(coarse, fine) -> None:
 
 
 def coarse_scene(scene: Scene) -> Scene | None:
-    """The scene with every mesh size times COARSE_FACTOR and its growth at least COARSE_GROWTH;
-    None where that mesh is not valid (a size too coarse for the pattern or the wrap)."""
+    """The scene with every mesh size times COARSE_FACTOR and its growth (and growth_x, where
+    set) at least COARSE_GROWTH; None where that mesh is not valid (a size too coarse for the
+    pattern or the wrap)."""
+    n = scene.numerics
+    gradings = [f"numerics.growth={max(n.growth, COARSE_GROWTH)!r}"]
+    if n.growth_x is not None:
+        gradings.append(f"numerics.growth_x={max(n.growth_x, COARSE_GROWTH)!r}")
     try:
-        growth = max(scene.numerics.growth, COARSE_GROWTH)
-        coarse = build_scene(scene.to_dict(), scaled_sizes(scene.numerics, COARSE_FACTOR)
-                             + [f"numerics.growth={growth!r}"])
+        coarse = build_scene(scene.to_dict(), scaled_sizes(n, COARSE_FACTOR) + gradings)
         geometry_params(coarse)  # validates the sizes against the pattern and the wrap
     except ValueError:
         return None

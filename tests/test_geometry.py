@@ -105,6 +105,7 @@ def test_graded_nodes_short_interval():
     (FullWidthGeometry, DEFAULT, dict(pattern_offset=20e-3), "pattern_offset"),
     (FullWidthGeometry, DEFAULT, dict(h_land_edge=200 * UM), "h_land_edge"),
     (FullWidthGeometry, DEFAULT, dict(growth=3.0), "growth"),
+    (SingleLandGeometry, SINGLE, dict(growth_x=0.5), "growth_x"),
     (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=0.0), "h_wrap_exit"),
     (FullWidthGeometry, DEFAULT, dict(h_wrap_exit=800 * UM), "h_wrap"),
     (SingleLandGeometry, SINGLE, dict(h_wrap_exit=10e-3), "h_wrap_exit"),
@@ -278,6 +279,18 @@ def test_wrap_exit_size(exit_size):
         assert 0.8 * size <= hx[k - 1] <= size * (1 + 1e-9) and 0.8 * size <= hx[k] <= size * (1 + 1e-9)
     assert hx.min() == pytest.approx(min(p.h_wrap_line, exit_size or 1.0), rel=0.2)
     assert hx.max() / hx.min() > 3 and (hx[1:] / hx[:-1]).max() <= p.growth * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("growth_x", [None, 1.2])
+def test_x_grading(growth_x):
+    """growth_x (default growth) bounds the neighbour ratio along x, growth along y."""
+    p = SingleLandGeometry(**{**SINGLE, "growth": 1.5, "growth_x": growth_x})
+    gt, _ = _build(build_single_land, p)
+    hx = np.diff(gt.x_nodes)
+    gx = max(np.maximum(hx[1:] / hx[:-1], hx[:-1] / hx[1:]))
+    assert gx <= (growth_x or p.growth) * (1 + 1e-9)
+    assert gx > (growth_x or p.growth) ** 0.5  # it does grade (not a uniform mesh)
+    assert np.array_equal(gt.y_nodes, _build(build_single_land, p.replace(growth_x=None))[0].y_nodes)
 
 
 def test_single_land():

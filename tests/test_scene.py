@@ -526,10 +526,10 @@ def test_default_run_file_is_the_default_scene():
 
 
 def test_run_file_writes_every_key_of_the_default_scene():
-    """Written out in full: every key except the four whose default is "not set"."""
+    """Written out in full: every key except the five whose default is "not set"."""
     raw = tomllib.loads((RUNS / "ch4_full_width_300_500.toml").read_text(encoding="utf-8"))
     unset = {"roller.pattern_offset", "operation.roller_speed", "numerics.h_wrap_exit",
-             "numerics.h_groove_edge"}
+             "numerics.h_groove_edge", "numerics.growth_x"}
     for table, cls in TABLES.items():
         assert set(raw[table]) == {f.name for f in fields(cls)} - {k.split(".")[1] for k in unset
                                                                     if k.startswith(table + ".")}

@@ -95,6 +95,17 @@ def test_coarse_level_doubles_the_sizes_and_steepens_the_grading(growth):
         assert lines[2] < 0.85 * lines[1]
 
 
+@pytest.mark.parametrize("growth_x", [None, 1.2, 2.0])
+def test_coarse_level_steepens_an_x_grading_too(growth_x):
+    """numerics.growth_x, where set, is raised to COARSE_GROWTH like growth; unset, it stays
+    unset (x grades at the coarse growth)."""
+    scene = load_scene(None, [f"numerics.growth_x={growth_x}"] if growth_x else [])
+    coarse = sequencing.coarse_scene(scene)
+    assert coarse.numerics.growth_x == (None if growth_x is None
+                                        else max(growth_x, sequencing.COARSE_GROWTH))
+    assert geometry_params(coarse).growth_x == sequencing.COARSE_GROWTH
+
+
 def test_dry_contact_is_solved_on_the_deflection_alone():
     """continuation.dry on a problem with air solves the deflection alone (LDL^T, prefix dry_)
     and gives the mixed (w, p) solve's state: w to solver tolerance, the ambient pressure."""

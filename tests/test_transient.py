@@ -8,7 +8,8 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from solver import metrics, moving_span
-from solver.mesh import TRANSIENT_EXIT_RATIO, build_domain, geometry_params, wrap_exit_size
+from solver.mesh import (TRANSIENT_EXIT_RATIO, TRANSIENT_GROWTH_X, build_domain, geometry_params,
+                         wrap_exit_size, x_growth)
 from solver.problem import TapeProblem
 from solver.scene import load_scene
 from solver.transient import TransientSolver
@@ -33,6 +34,25 @@ def test_wrap_exit_size_refined_for_a_transient_run(kind, exit_set, expected):
     assert scene.numerics.h_wrap_line == pytest.approx(25e-6)
     assert wrap_exit_size(scene) == pytest.approx(expected)
     assert geometry_params(scene).h_wrap_exit == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("kind, growth_x, expected", [
+    ("steady", None, 1.5), ("transient", None, TRANSIENT_GROWTH_X),
+    ("transient", "1.5", 1.5), ("steady", "1.2", 1.2)])
+def test_x_grading_gentler_for_a_transient_run(kind, growth_x, expected):
+    """The x node lines grade at numerics.growth in a steady run, at most 1.3 in a transient one
+    (whose exit spike travels downstream of L2 as the film builds up), numerics.growth_x where
+    it is set; y keeps numerics.growth."""
+    from geometry import mesh_counts
+    overrides = [f"analysis.kind={kind}"] + ([f"numerics.growth_x={growth_x}"] if growth_x else [])
+    scene = load_scene(None, overrides)
+    assert scene.numerics.growth == 1.5 and x_growth(scene) == pytest.approx(expected)
+    p = geometry_params(scene)
+    assert p.growth == 1.5 and p.growth_x == pytest.approx(expected)
+    steady_sizes = geometry_params(load_scene(None, [f"numerics.h_wrap_exit={p.h_wrap_exit}"]))
+    nx, ny = mesh_counts(p)
+    assert ny == mesh_counts(steady_sizes)[1]
+    assert (nx > mesh_counts(steady_sizes)[0]) == (expected < 1.5)
 
 
 @pytest.fixture(scope="module")

@@ -219,7 +219,9 @@ def borrowed_reference(path: Path, default: dict) -> tuple[dict, str]:
         if theirs is None or any(theirs[k] != mine[k] for k in PHYSICAL):
             sys.exit(f"work_precision: --reference {path}: its level '{name}' is missing or of "
                      f"another scene (tables {', '.join(PHYSICAL)} must match)")
-    same = [n for n, s in other.items() if s.get("converged") and s.get("scene") == mine]
+    from solver.scene import identity_values  # optional keys added since compare as unset
+    same = [n for n, s in other.items() if s.get("converged")
+            and identity_values(s.get("scene", {})) == identity_values(mine)]
     for name in same:
         for key in FIGURES:
             if abs(other[name][key] - default[key]) > SAME_FIGURES * abs(default[key]):
