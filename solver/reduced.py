@@ -40,7 +40,7 @@ def diagonal_only_rows(P: PETSc.Mat) -> np.ndarray:
 
     PETSc finds them: the rows of a copy of ``P`` with its diagonal set to zero whose values
     are all zero (MatFindZeroRows). Reading the rows into Python instead (MatGetRow row by row)
-    took 0.7 s of each first set-up on the default mesh on 1 rank."""
+    took 2.2 s over the default job's three first set-ups on 1 rank, against 0.08 s."""
     B = P.duplicate(copy=True)
     B.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)  # a row without a diagonal
     zero = B.createVecLeft()
