@@ -40,7 +40,8 @@ _SIZES = ("h_land_edge", "h_land", "h_groove", "h_wrap_line", "h_wrap", "h_free"
 def _check_sizes(p, land_width, groove_width):
     """Mesh sizes against each other and against the lengths they must resolve."""
     _check_positive(p, _SIZES)
-    for name in ("growth", "growth_x") if p.growth_x is not None else ("growth",):
+    gradings = ("growth",) if p.growth_x is None else ("growth", "growth_x")
+    for name in gradings:
         g = getattr(p, name)
         ok = isinstance(g, (int, float)) and math.isfinite(g) and 1.0 <= g <= 2.0
         _require(ok, name, g, "must be a number in [1, 2]", unit="")

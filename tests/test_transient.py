@@ -7,6 +7,7 @@ import pytest
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from geometry import mesh_counts
 from solver import metrics, moving_span
 from solver.mesh import (TRANSIENT_EXIT_RATIO, TRANSIENT_GROWTH_X, build_domain, geometry_params,
                          wrap_exit_size, x_growth)
@@ -43,7 +44,6 @@ def test_x_grading_gentler_for_a_transient_run(kind, growth_x, expected):
     """The x node lines grade at numerics.growth in a steady run, at most 1.3 in a transient one
     (whose exit spike travels downstream of L2 as the film builds up), numerics.growth_x where
     it is set; y keeps numerics.growth."""
-    from geometry import mesh_counts
     overrides = [f"analysis.kind={kind}"] + ([f"numerics.growth_x={growth_x}"] if growth_x else [])
     scene = load_scene(None, overrides)
     assert scene.numerics.growth == 1.5 and x_growth(scene) == pytest.approx(expected)

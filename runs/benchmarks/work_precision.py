@@ -36,6 +36,7 @@ from pathlib import Path
 RUNS = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(RUNS.parent))
 from solver import refinement  # noqa: E402  (pure Python: no MPI in this driver process)
+from solver.scene import TABLES, identity_values, load_scene  # noqa: E402  (likewise)
 
 SIZES = refinement.SIZES
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
@@ -135,11 +136,12 @@ def richardson(values, ratio):
 def reference(results: dict) -> dict:
     """Reference value of every figure, the finest level's land forces and how each was got,
     from the REFERENCE levels in ``results``."""
-    levels = [results.get(name, {"message": "not run"}) for name, _ in REFERENCE]
-    failed = [name for (name, _), lv in zip(REFERENCE, levels) if not lv.get("converged")]
+    named = {name: results.get(name, {"message": "not run"}) for name, _ in REFERENCE}
+    failed = [name for name, lv in named.items() if not lv.get("converged")]
     if failed:
         sys.exit(f"work_precision: reference level(s) {', '.join(failed)} did not converge: "
-                 f"{levels[[n for n, _ in REFERENCE].index(failed[0])].get('message', '')}")
+                 f"{named[failed[0]].get('message', '')}")
+    levels = list(named.values())
     ref = {"how": {}, "lands": _land_forces(levels[-1]), "uncertainty": {}}
     for key in FIGURES:
         order, value = richardson([lv[key] for lv in levels], 2 ** 0.5)
@@ -201,7 +203,7 @@ def rows(results: dict, names: list[str], ref: dict) -> list[dict]:
 
 
 SAME_FIGURES = 1e-6  # relative: far below BUDGET, far above Newton's tolerance across ranks
-PHYSICAL = ("tape", "roller", "operation", "air", "contact", "analysis")  # the scene, not its mesh
+PHYSICAL = tuple(t for t in TABLES if t not in ("numerics", "transient", "output"))  # not the mesh
 
 
 def borrowed_reference(path: Path, default: dict) -> tuple[dict, str]:
@@ -219,7 +221,6 @@ def borrowed_reference(path: Path, default: dict) -> tuple[dict, str]:
         if theirs is None or any(theirs[k] != mine[k] for k in PHYSICAL):
             sys.exit(f"work_precision: --reference {path}: its level '{name}' is missing or of "
                      f"another scene (tables {', '.join(PHYSICAL)} must match)")
-    from solver.scene import identity_values  # optional keys added since compare as unset
     same = [n for n, s in other.items() if s.get("converged")
             and identity_values(s.get("scene", {})) == identity_values(mine)]
     for name in same:
@@ -318,7 +319,6 @@ def main() -> None:
                         "scene whose reference levels this sweep uses instead of its own (a "
                         "sweep about another mesh of it)")
     args = parser.parse_args()
-    from solver.scene import load_scene
     numerics = load_scene(args.scene, args.overrides).numerics
     base = refinement.mesh_sizes(numerics)
     out = Path(args.out)
