@@ -82,3 +82,30 @@ def cells_colliding(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             found.append(i)
             cells.append(links[0])
     return np.asarray(found, dtype=np.int32), np.asarray(cells, dtype=np.int32)
+
+
+def dofmap_cells(dofmap) -> np.ndarray:
+    """The dofmap's cell dofs as a (cells, dofs per cell) int32 array (``list`` is an
+    AdjacencyList in 0.5, an array since 0.7)."""
+    cells = dofmap.list
+    if hasattr(cells, "array"):
+        cells = cells.array.reshape(len(cells.offsets) - 1, -1)
+    return np.ascontiguousarray(cells, dtype=np.int32)
+
+
+def finalize_pattern(pattern) -> None:
+    """Finalise a dolfinx SparsityPattern (``assemble`` in 0.5, ``finalize`` since 0.6)."""
+    if hasattr(pattern, "finalize"):
+        pattern.finalize()
+    else:
+        pattern.assemble()
+
+
+def pattern_csr(pattern) -> tuple[np.ndarray, np.ndarray]:
+    """A finalised SparsityPattern's owned rows as (offsets, local column indices): its
+    ``graph`` is an AdjacencyList in 0.5, the tuple (columns, offsets) since 0.8."""
+    graph = pattern.graph
+    if isinstance(graph, tuple):
+        columns, offsets = graph
+        return np.asarray(offsets), np.asarray(columns)
+    return np.asarray(graph.offsets), np.asarray(graph.array)

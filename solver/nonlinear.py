@@ -14,6 +14,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
+from solver.sparsity import jacobian_matrix, skip_zeros
 
 PREFIX = "steady_"
 NEWTON_DEFAULTS = {
@@ -131,9 +132,9 @@ class SteadySolver:
         kind = VI_DEFAULTS if vi else DRY_DEFAULTS if symmetric else NEWTON_DEFAULTS
         set_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it))
         self.b = fem_petsc.create_vector(problem.residual)
-        self.B = fem_petsc.create_matrix(problem.jacobian_bending)  # cells and interior facets
+        self.B = jacobian_matrix(problem)  # the couplings the Jacobian can fill (solver.sparsity)
         self._bending_key = None
-        self.A = self._bending_matrix().duplicate()  # the same nonzero structure, for the sum
+        self.A = skip_zeros(self._bending_matrix().duplicate())  # the same structure, for the sum
         if symmetric:
             for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
                 self.A.setOption(option, True)
@@ -204,9 +205,9 @@ class SteadySolver:
 
     def _bending_matrix(self):
         """The bending Jacobian (zero diagonal on the Dirichlet rows), assembled again only when
-        its constants changed (a retarget). Its element blocks cover every cell's and interior
-        facet's dofs of W, so they hold the rest's: the Jacobian matrix is its duplicate
-        (PETSc keeps only entries once assembled, and SAME_NONZERO_PATTERN needs one structure)."""
+        its constants changed (a retarget). It and the Jacobian matrix, its duplicate, share
+        solver.sparsity's structure (SAME_NONZERO_PATTERN for the sum); the pressure blocks of
+        its facet kernels, zeros outside that structure, are skipped."""
         key = self.problem.bending_constants()
         if key != self._bending_key:
             self.B.zeroEntries()

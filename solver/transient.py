@@ -47,6 +47,7 @@ from petsc4py import PETSc
 from solver import compat
 from solver.nonlinear import NEWTON_DEFAULTS, SolverError, lift, reason_name, set_default_options
 from solver.scene import Transient
+from solver.sparsity import jacobian_matrix
 
 PREFIX = "transient_"
 TS_DEFAULTS = {
@@ -130,7 +131,7 @@ class TransientSolver:
                     + self.shift_a * ufl.derivative(residual, self.u_tt, du))
         self.F, self.J = fem.form(residual), fem.form(jacobian)
         self.b = fem_petsc.create_vector(self.F)
-        self.A = fem_petsc.create_matrix(self.J)
+        self.A = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
         self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
         self._guess, self._guess_f = self.b.duplicate(), self.b.duplicate()
         self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
