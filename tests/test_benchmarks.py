@@ -1,4 +1,5 @@
-"""The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py)."""
+"""The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py),
+and two_core_ceiling.py's commands and log reading."""
 import importlib.util
 import math
 from pathlib import Path
@@ -9,6 +10,13 @@ SCRIPT = Path(__file__).resolve().parents[1] / "runs" / "benchmarks" / "work_pre
 spec = importlib.util.spec_from_file_location("work_precision", SCRIPT)
 wp = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(wp)
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, SCRIPT.parent / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.mark.parametrize("order", [1.0, 1.47, 2.0, 4.0])
@@ -123,3 +131,18 @@ def test_a_setting_is_cheaper_only_when_quicker_than_every_run_of_the_default(jo
     assert ("Quicker than every run" in note) == cheaper  # by more than 15.7 - 13.9 s
     assert "13.9-15.7 s over its 3 runs" in note
     assert "not known" in wp.noise_note({"setting": "x", "job_s": 1.0}, table[:1])
+
+
+def test_two_core_ceiling_pins_the_1_rank_jobs_and_reads_the_factorisations():
+    """two_core_ceiling.py: a 1-rank job is pinned to its CPU (mpirun's binding off, taskset
+    on), the 2-rank job keeps mpirun's; the factorisations' time is MUMPS's LU and LDL^T
+    numeric events of -log_view, summed."""
+    ceiling = _script("two_core_ceiling")
+    solo = ceiling._command(1, 1, "/tmp/x", ["numerics.growth=1.3"])
+    assert solo[:7] == ["mpirun", "-n", "1", "--bind-to", "none", "taskset", "-c"] and solo[7] == "1"
+    assert solo[-2:] == ["--set", "numerics.growth=1.3"]
+    assert "taskset" not in ceiling._command(2, None, "/tmp/x", [])
+    log = ("MatLUFactorSym         2 1.0 1.3584e+00 1.0 0.00e+00 0.0\n"
+           "MatLUFactorNum        14 1.0 6.1340e+00 1.0 4.62e+08 1.0\n"
+           "MatCholFctrNum         6 1.0 6.1464e-01 1.0 0.00e+00 0.0\n")
+    assert ceiling.factor_time(log) == pytest.approx(6.1340 + 0.61464)
