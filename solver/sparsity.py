@@ -3,11 +3,11 @@
 dolfinx gives a form with interior-facet integrals the couplings of every dof of the two cells
 on each interior facet. On the mixed (w, p) space that includes the pressure's, which no term
 fills: only the plate's C0 interior-penalty terms couple across facets, and they hold w alone.
-On the default scene those structural zeros were 44 % of the reduced system MUMPS factorises
+On the default scene those structural zeros were 38 % of the reduced system MUMPS factorises
 (8.65e6 entries against 5.38e6), and they doubled its factorisation (2.25e10 against 1.09e10
 operations, 6.3e7 against 4.2e7 factor entries, the largest front 898 against 557:
-docs/performance.md, Linear solvers). Here the pattern is every field's couplings within a cell
-plus the deflection's across the interior facets.
+docs/performance.md, The Jacobian's pattern). Here the pattern is every field's couplings
+within a cell plus the deflection's across the interior facets.
 
 Assemblies of facet forms into such a matrix skip zero values (MAT_IGNORE_ZERO_ENTRIES): the
 facet kernels' pressure blocks, exact zeros, fall outside the pattern. A nonzero value outside
