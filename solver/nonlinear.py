@@ -14,7 +14,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.sparsity import jacobian_matrix, skip_zeros
+from solver.sparsity import jacobian_matrix
 
 PREFIX = "steady_"
 NEWTON_DEFAULTS = {
@@ -134,7 +134,7 @@ class SteadySolver:
         self.b = fem_petsc.create_vector(problem.residual)
         self.B = jacobian_matrix(problem)  # the couplings the Jacobian can fill (solver.sparsity)
         self._bending_key = None
-        self.A = skip_zeros(self._bending_matrix().duplicate())  # the same structure, for the sum
+        self.A = self._bending_matrix().duplicate()  # the same structure, for the sum
         if symmetric:
             for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
                 self.A.setOption(option, True)
@@ -207,7 +207,8 @@ class SteadySolver:
         """The bending Jacobian (zero diagonal on the Dirichlet rows), assembled again only when
         its constants changed (a retarget). It and the Jacobian matrix, its duplicate, share
         solver.sparsity's structure (SAME_NONZERO_PATTERN for the sum); the pressure blocks of
-        its facet kernels, zeros outside that structure, are skipped."""
+        its facet kernels, zeros outside that structure, are skipped (the state part, cells
+        alone, needs no skip)."""
         key = self.problem.bending_constants()
         if key != self._bending_key:
             self.B.zeroEntries()

@@ -89,7 +89,8 @@ def jacobian_matrix(problem) -> PETSc.Mat:
     A.setLGMap(lgmap, lgmap)
     lgmap.destroy()
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
-    return skip_zeros(A)
+    A.setOption(PETSc.Mat.Option.IGNORE_ZERO_ENTRIES, True)
+    return A
 
 
 def _sorted_rows(offsets, local, n: int, columns) -> np.ndarray:
@@ -107,8 +108,3 @@ def _sorted_rows(offsets, local, n: int, columns) -> np.ndarray:
     columns[part] = columns[part[order]]
     return columns
 
-
-def skip_zeros(A: PETSc.Mat) -> PETSc.Mat:
-    """Set ``A`` to ignore zero values on assembly (needed again on a duplicate)."""
-    A.setOption(PETSc.Mat.Option.IGNORE_ZERO_ENTRIES, True)
-    return A
