@@ -25,32 +25,35 @@ from petsc4py import PETSc
 from solver import compat
 
 
-def _facet_neighbours(mesh) -> list[np.ndarray]:
-    """For every local cell (ghosts included), the local cells that share a facet with it."""
+def _facet_neighbours(mesh) -> np.ndarray:
+    """For every local cell (ghosts included), the cells across each of its facets, as a
+    (cells, facets per cell) array; the cell itself stands in where a facet has no other cell
+    (the boundary, or a ghost cell's facet whose far cell is not on this rank)."""
     topology, tdim = mesh.topology, mesh.topology.dim
     topology.create_connectivity(tdim, tdim - 1)
     topology.create_connectivity(tdim - 1, tdim)
     c2f, f2c = topology.connectivity(tdim, tdim - 1), topology.connectivity(tdim - 1, tdim)
-    num_cells = len(c2f.offsets) - 1
-    offsets, f2c_array = np.asarray(f2c.offsets), np.asarray(f2c.array)
-    first = f2c_array[offsets[:-1]]
-    second = np.full_like(first, -1)  # the facet's other cell; -1 on the boundary
-    interior = np.diff(offsets) == 2
-    second[interior] = f2c_array[offsets[:-1][interior] + 1]
-    c2f_array, c2f_offsets = np.asarray(c2f.array), np.asarray(c2f.offsets)
-    neighbours = []
-    for c in range(num_cells):
-        facets = c2f_array[c2f_offsets[c]:c2f_offsets[c + 1]]
-        others = np.concatenate([first[facets], second[facets]])
-        neighbours.append(others[(others >= 0) & (others != c)])
-    return neighbours
+    c2f_offsets, f2c_offsets = np.asarray(c2f.offsets), np.asarray(f2c.offsets)
+    facets_per_cell = np.diff(c2f_offsets)
+    if facets_per_cell.min() != facets_per_cell.max():
+        raise ValueError("jacobian_pattern: one cell type per mesh is handled, not a mix")
+    f2c_array = np.asarray(f2c.array)
+    first = f2c_array[f2c_offsets[:-1]]
+    second = np.where(np.diff(f2c_offsets) == 2, f2c_array[np.minimum(f2c_offsets[:-1] + 1,
+                                                                      len(f2c_array) - 1)], -1)
+    facets = np.asarray(c2f.array).reshape(len(c2f_offsets) - 1, facets_per_cell[0])
+    cell = np.arange(facets.shape[0])[:, None]
+    other = np.where(first[facets] == cell, second[facets], first[facets])
+    return np.where(other >= 0, other, cell)
 
 
 def jacobian_pattern(space, deflection_dofmap):
     """The finalised sparsity pattern on ``space`` (the mixed W, or V without air): all of a
     cell's dofs with each other, and the deflection's dofs (``deflection_dofmap``, in
     ``space``'s numbering: W.sub(0).dofmap, or V's own) with those of the cells across each of
-    the cell's facets."""
+    the cell's facets. The column blocks are gathered with numpy, so the loop over the cells
+    only inserts (two dense blocks a cell; a repeated column, the cell standing in for a
+    missing neighbour, is merged when the pattern is finalised)."""
     dofmap = space.dofmap
     imap, bs = dofmap.index_map, dofmap.index_map_bs
     if bs != 1:
@@ -58,9 +61,13 @@ def jacobian_pattern(space, deflection_dofmap):
     pattern = cpp.la.SparsityPattern(space.mesh.comm, [imap, imap], [bs, bs])
     cells = compat.dofmap_cells(dofmap)
     w_cells = compat.dofmap_cells(deflection_dofmap)
-    for c, others in enumerate(_facet_neighbours(space.mesh)):
-        pattern.insert(cells[c], cells[c])
-        pattern.insert(w_cells[c], np.concatenate([w_cells[c], w_cells[others].ravel()]))
+    neighbours = _facet_neighbours(space.mesh)
+    w_columns = np.ascontiguousarray(
+        np.concatenate([w_cells, w_cells[neighbours].reshape(len(w_cells), -1)], axis=1))
+    insert = pattern.insert
+    for rows, w_rows, columns in zip(cells, w_cells, w_columns):
+        insert(rows, rows)
+        insert(w_rows, columns)
     compat.finalize_pattern(pattern)
     return pattern
 
