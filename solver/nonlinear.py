@@ -58,6 +58,14 @@ DRY_DEFAULTS = {**NEWTON_DEFAULTS, "reduced_pc_type": "cholesky"}
 STALL_WINDOW = 3
 STALL_FACTOR = 0.5
 STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
+# A solve that starts where the residual norm is already at most rtol times the initial residual
+# norm of this solver's earlier converged solves (the path's scale: the continuation steps share
+# one solver) has converged before any Newton step. Its own initial norm is then rounding, which
+# no relative tolerance can be met against: a compliance step of a tape that does not touch the
+# lands (P0 changes nothing) started at 5.3e-17, crept to 4.8e-17 and stalled, the path shrank
+# the step to nothing and gave up (runs/recorded/stress_test_part10.txt). A stall below the same
+# bound is convergence too.
+CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
 TANGENT_EPS = 1e-6  # relative step of the forward difference of the residual in a parameter
 
 
@@ -152,6 +160,7 @@ class SteadySolver:
         self.snes = snes
         self._history: list[float] = []
         self._stall = False
+        self._scale = 0.0  # the largest initial residual norm of the converged solves so far
         if not vi:
             snes.setConvergenceTest(self._converged)
 
@@ -174,7 +183,8 @@ class SteadySolver:
     def _converged(self, snes, it, norms):
         """SNES's default test (relative and absolute residual, step, iteration limit; not its
         divergence tolerance, which the backtracking line search never comes near) plus, on a
-        continuation step (``stall``), the stall test of STALL_WINDOW and STALL_FACTOR."""
+        continuation step (``stall``), the stall test of STALL_WINDOW and STALL_FACTOR, and
+        the path's scale at the start and at a stall (CONVERGED_ON_PATH)."""
         xnorm, ynorm, fnorm = norms
         rtol, atol, stol, max_it = snes.getTolerances()
         reasons = PETSc.SNES.ConvergedReason
@@ -185,6 +195,9 @@ class SteadySolver:
             return reasons.DIVERGED_FNORM_NAN
         if fnorm <= atol:
             return reasons.CONVERGED_FNORM_ABS
+        on_path = fnorm <= rtol * self._scale
+        if it == 0 and on_path:
+            return CONVERGED_ON_PATH
         if it > 0 and fnorm <= rtol * self._history[0]:
             return reasons.CONVERGED_FNORM_RELATIVE
         if it > 0 and ynorm <= stol * xnorm:
@@ -193,7 +206,7 @@ class SteadySolver:
             return reasons.DIVERGED_MAX_IT
         if (self._stall and it >= STALL_WINDOW
                 and fnorm > STALL_FACTOR * self._history[it - STALL_WINDOW]):
-            return STALLED
+            return CONVERGED_ON_PATH if on_path else STALLED
         return reasons.ITERATING
 
     def _J(self, snes, x, A, P):
@@ -300,6 +313,8 @@ class SteadySolver:
         reason = self.snes.getConvergedReason()
         info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
                          self.snes.getLinearSolveIterations(), wall)
+        if info.converged and self._history:
+            self._scale = max(self._scale, self._history[0])
         if reason == STALLED and self._stall:
             h = self._history
             why = (f"{what} stalled: the residual norm went {h[-1 - STALL_WINDOW]:.3g} -> "

@@ -222,6 +222,31 @@ def test_stall_test_stops_a_creeping_newton_step(stall):
     assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
 
 
+def test_a_solve_that_starts_converged_on_its_path_takes_no_newton_step():
+    """Regression: a compliance step of a tape that does not touch the lands (10 m/s, 0.1 N,
+    P0 100 Pa: P0 changes nothing) started at a residual norm of 5.3e-17, rounding, crept and
+    stalled; the path shrank the step to nothing and gave up, on one machine and not on another.
+    A solve that starts at most rtol times the path's scale (the largest initial norm of the
+    solver's converged solves) from zero has converged before any Newton step; the solver's
+    first solve, which has no scale yet, iterates."""
+    from solver.continuation import STEP_RTOL
+    from solver.mesh import build_domain
+    from solver.nonlinear import SteadySolver
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "operation.tape_speed=0 m/s"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver = SteadySolver(problem, rtol=1e-9, prefix="pathscale_", symmetric=True)
+    try:
+        first = solver.solve("the dry contact")
+        again = solver.solve("the same state again", rtol=STEP_RTOL, stall=True)
+    finally:
+        solver.destroy()
+    assert first.converged and first.newton_iterations > 0
+    assert again.converged and again.newton_iterations == 0
+    assert again.reason_name == "CONVERGED_FNORM_ABS"
+
+
 class _ReachSolver(_StandIn):
     """A stand-in for SteadySolver on the speed path: a step converges when it raises the
     speed fraction by at most ``reach`` times the last converged one and, to the full speed,
