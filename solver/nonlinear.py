@@ -58,13 +58,15 @@ DRY_DEFAULTS = {**NEWTON_DEFAULTS, "reduced_pc_type": "cholesky"}
 STALL_WINDOW = 3
 STALL_FACTOR = 0.5
 STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
-# A solve that starts where the residual norm is already at most rtol times the initial residual
-# norm of this solver's earlier converged solves (the path's scale: the continuation steps share
-# one solver) has converged before any Newton step. Its own initial norm is then rounding, which
-# no relative tolerance can be met against: a compliance step of a tape that does not touch the
-# lands (P0 changes nothing) started at 5.3e-17, crept to 4.8e-17 and stalled, the path shrank
-# the step to nothing and gave up (runs/recorded/stress_test_part10.txt). A stall below the same
-# bound is convergence too.
+# A solve that starts where the residual norm is already at most the solver's own rtol (the
+# path's final tolerance, numerics.rtol) times the largest initial norm of its earlier converged
+# solves (the path's scale: the continuation steps share one solver) has converged before any
+# Newton step: the state would pass the final solve's test against the path's scale, and its own
+# initial norm is rounding, which no relative tolerance can be met against. A compliance step of
+# a tape that does not touch the lands (P0 changes nothing) started at 5.3e-17, crept to 4.8e-17
+# and stalled; the path shrank the step to nothing and gave up (runs/recorded/
+# stress_test_part10.txt). A stall below the same bound is convergence too; a stall on a plateau
+# above it (the full width's soft asperities at 2e-10) is still a stall.
 CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
 TANGENT_EPS = 1e-6  # relative step of the forward difference of the residual in a parameter
 
@@ -161,6 +163,7 @@ class SteadySolver:
         self._history: list[float] = []
         self._stall = False
         self._scale = 0.0  # the largest initial residual norm of the converged solves so far
+        self._path_rtol = rtol
         if not vi:
             snes.setConvergenceTest(self._converged)
 
@@ -195,7 +198,7 @@ class SteadySolver:
             return reasons.DIVERGED_FNORM_NAN
         if fnorm <= atol:
             return reasons.CONVERGED_FNORM_ABS
-        on_path = fnorm <= rtol * self._scale
+        on_path = fnorm <= min(rtol, self._path_rtol) * self._scale
         if it == 0 and on_path:
             return CONVERGED_ON_PATH
         if it > 0 and fnorm <= rtol * self._history[0]:
