@@ -106,12 +106,45 @@ def reason_name(reason: int, kind=PETSc.SNES) -> str:
     return names.get(reason, str(reason))
 
 
-def set_default_options(prefix: str, defaults: dict) -> None:
-    """Put ``defaults`` into the PETSc options database unless the user already set them."""
-    opts = PETSc.Options()
+def set_default_options(prefix: str, defaults: dict) -> list[str]:
+    """Put ``defaults`` into the PETSc options database unless the user already set them;
+    the keys put there."""
+    opts, put = PETSc.Options(), []
     for key, value in defaults.items():
         if not opts.hasName(prefix + key):
             opts[prefix + key] = value
+            put.append(key)
+    return put
+
+
+# The defaults that a prefix's live SteadySolvers put into the options database, and how many
+# of them live: the last one's destroy() takes those defaults out again (the user's own options
+# stay). So the database does not fill with every prefix a process makes (PETSc 3.18 holds 512
+# options; the test suite reached that), and a later solver under the same prefix gets its own
+# defaults (its rtol) instead of the last one's.
+_HELD_DEFAULTS: dict[str, list] = {}
+
+
+def hold_default_options(prefix: str, defaults: dict) -> None:
+    """set_default_options for one more live solver under ``prefix`` (none if one lives)."""
+    held = _HELD_DEFAULTS.get(prefix)
+    if held is None:
+        _HELD_DEFAULTS[prefix] = [set_default_options(prefix, defaults), 1]
+    else:
+        held[1] += 1
+
+
+def release_default_options(prefix: str) -> None:
+    """One solver under ``prefix`` is gone; the last takes the defaults out."""
+    held = _HELD_DEFAULTS.get(prefix)
+    if held is None:
+        return
+    held[1] -= 1
+    if held[1] == 0:
+        opts = PETSc.Options()
+        for key in held[0]:
+            opts.delValue(prefix + key)
+        del _HELD_DEFAULTS[prefix]
 
 
 def lift(b, jacobians, bcs, x, work) -> None:
@@ -140,7 +173,8 @@ class SteadySolver:
         self.problem, self.prefix = problem, prefix
         comm = problem.domain.comm
         kind = VI_DEFAULTS if vi else DRY_DEFAULTS if symmetric else NEWTON_DEFAULTS
-        set_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it))
+        hold_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it))
+        self._released = False
         self.b = fem_petsc.create_vector(problem.residual)
         self.B = jacobian_matrix(problem)  # the couplings the Jacobian can fill (solver.sparsity)
         self._bending_key = None
@@ -269,9 +303,13 @@ class SteadySolver:
 
     def destroy(self) -> None:
         """Free the PETSc objects (the factorisation, both matrices) now: the SNES holds this
-        solver's callbacks, a reference cycle that Python's collector does not see into."""
+        solver's callbacks, a reference cycle that Python's collector does not see into. The
+        defaults it put under its prefix go too, with the last solver there (_HELD_DEFAULTS)."""
         for obj in (self.snes, self.A, self.B, self.b, self.x, self._offset, self._state):
             obj.destroy()
+        if not self._released:
+            self._released = True
+            release_default_options(self.prefix)
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
               max_it: int | None = None, stall: bool = False) -> SolveInfo:

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from dolfinx import fem
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from geometry import mesh_counts
 from solver import continuation, sequencing
@@ -106,9 +105,17 @@ def test_coarse_level_steepens_an_x_grading_too(growth_x):
     assert geometry_params(coarse).growth_x == sequencing.COARSE_GROWTH
 
 
-def test_dry_contact_is_solved_on_the_deflection_alone():
+def test_dry_contact_is_solved_on_the_deflection_alone(monkeypatch):
     """continuation.dry on a problem with air solves the deflection alone (LDL^T, prefix dry_)
     and gives the mixed (w, p) solve's state: w to solver tolerance, the ambient pressure."""
+    factorisations = {}
+    destroy = SteadySolver.destroy
+
+    def seen(solver):  # the inner solve's factorisation, before the solver is gone
+        inner = solver.snes.getKSP().getPC().getPythonContext().ksp
+        factorisations[solver.prefix] = inner.getPC().getType()
+        destroy(solver)
+    monkeypatch.setattr(SteadySolver, "destroy", seen)
     scene = load_scene(None, NARROW)
     domain = build_domain(geometry_params(scene), MPI.COMM_WORLD)  # one mesh: the same dof layout
     mixed, lean = TapeProblem(domain, scene), TapeProblem(domain, scene)
@@ -127,7 +134,7 @@ def test_dry_contact_is_solved_on_the_deflection_alone():
     dw = comm.allreduce(float(np.abs(lean.w.x.array - mixed.w.x.array).max()), op=MPI.MAX)
     dp = comm.allreduce(float(np.abs(mixed.p.x.array).max() + np.abs(lean.p.x.array).max()), op=MPI.MAX)
     assert dw < 1e-8 * scale and dp < 1e-12
-    assert PETSc.Options().getString(DRY_PREFIX + "reduced_pc_type") == "cholesky"
+    assert factorisations[DRY_PREFIX] == "cholesky"
 
 
 @pytest.fixture(scope="module")

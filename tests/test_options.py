@@ -1,0 +1,43 @@
+"""The solvers' defaults in PETSc's options database: put there under the solver's prefix while
+it lives, taken out with the last solver under that prefix, the user's own options kept."""
+from pathlib import Path
+
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import NEWTON_DEFAULTS, SteadySolver
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+
+SCENE = Path(__file__).resolve().parents[1] / "runs" / "ch4_single_land_50_450.toml"
+SMALL = ["roller.land_width=300 um", "roller.groove_width=500 um", "numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
+         "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+
+
+def _problem():
+    scene = load_scene(SCENE, SMALL)
+    return TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+
+
+def test_defaults_go_with_the_last_solver_and_the_users_options_stay():
+    prefix, opts = "optionstest_", PETSc.Options()
+    opts[prefix + "snes_max_it"] = 7  # the user's
+    problem = _problem()
+    try:
+        first = SteadySolver(problem, rtol=1e-7, prefix=prefix)
+        second = SteadySolver(problem, rtol=1e-7, prefix=prefix)
+        assert opts.getReal(prefix + "snes_rtol") == 1e-7
+        assert first.snes.getTolerances()[3] == 7
+        first.destroy()
+        assert opts.hasName(prefix + "reduced_pc_type")  # the second still lives
+        second.destroy()
+        assert not any(opts.hasName(prefix + key) for key in NEWTON_DEFAULTS if key != "snes_max_it")
+        assert not opts.hasName(prefix + "snes_rtol")
+        assert opts.getInt(prefix + "snes_max_it") == 7
+        third = SteadySolver(problem, rtol=1e-5, prefix=prefix)  # its own rtol, not the last one's
+        assert third.snes.getTolerances()[0] == 1e-5
+        third.destroy()
+        third.destroy()  # twice is harmless
+    finally:
+        opts.delValue(prefix + "snes_max_it")
