@@ -36,6 +36,14 @@ NEWTON_DEFAULTS = {
     "reduced_ksp_type": "preonly",
     "reduced_pc_type": "lu",
     "reduced_pc_factor_mat_solver_type": "mumps",
+    # No MUMPS scaling (ICNTL(8) = 0) instead of its choice for these matrices, the iterative row
+    # and column scaling (7), which it redoes at every numeric factorisation and which scales
+    # worse over ranks than the factorisation (0.1 s of each 0.6 s factorisation of the default
+    # mesh on 2 ranks). The unknowns are scaled already (solver.problem's docstring). Default job,
+    # 5 alternating rounds: 10.63 -> 10.13 s on 2 ranks; the stress tables and the Ch. 4 figures
+    # as before (docs/performance.md, Linear solvers). MUMPS's diagonal scaling (1) is not offered
+    # for a matrix distributed over ranks: it uses none there.
+    "reduced_mat_mumps_icntl_8": 0,
 }
 VI_DEFAULTS = {**{k: v for k, v in NEWTON_DEFAULTS.items()
                   if not k.startswith(("reduced_", "pc_python_"))},
