@@ -205,7 +205,7 @@ class SteadySolver:
         self._history: list[float] = []
         self._stall = False
         self._scale = 0.0  # the largest initial residual norm of the converged solves so far
-        self._path_rtol = rtol
+        self._path_rtol = snes.getTolerances()[0]  # numerics.rtol, or -<prefix>snes_rtol
         if not vi:
             snes.setConvergenceTest(self._converged)
 

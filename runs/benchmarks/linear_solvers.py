@@ -25,14 +25,18 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve()
 KRYLOV = "-{0}ksp_type fgmres -{0}ksp_rtol 1e-8 -{0}ksp_max_it 100 -{0}ksp_gmres_restart 100"
-LU = "-{0}ksp_type preonly -{0}pc_type lu -{0}pc_factor_mat_solver_type mumps"
+# MUMPS as the default's inner solve runs it: no scaling (solver.nonlinear.NEWTON_DEFAULTS)
+MUMPS = "-{0}pc_factor_mat_solver_type mumps -{0}mat_mumps_icntl_8 0"
+LU = "-{0}ksp_type preonly -{0}pc_type lu " + MUMPS
 SUPERLU = "-{0}ksp_type preonly -{0}pc_type lu -{0}pc_factor_mat_solver_type superlu_dist"
 BLOCKS = ("-{0}fieldsplit_w_ksp_type preonly -{0}fieldsplit_w_pc_type lu "
-          "-{0}fieldsplit_w_pc_factor_mat_solver_type mumps "
-          "-{0}fieldsplit_p_pc_type lu -{0}fieldsplit_p_pc_factor_mat_solver_type mumps")
+          + MUMPS.replace("{0}", "{0}fieldsplit_w_") + " -{0}fieldsplit_p_pc_type lu "
+          + MUMPS.replace("{0}", "{0}fieldsplit_p_"))
 # name -> (options with {0} for the prefix, split into the w and p fields)
 SOLVERS = {
     "MUMPS LU (the default's inner solve)": (LU, False),
+    "MUMPS LU, MUMPS's own scaling (ICNTL(8) = 7, the default until 73d049d)": (
+        LU.replace("icntl_8 0", "icntl_8 77"), False),
     "MUMPS LU, PORD ordering": (LU + " -{0}mat_mumps_icntl_7 4", False),
     "MUMPS LU, AMD ordering": (LU + " -{0}mat_mumps_icntl_7 0", False),
     "MUMPS LU, AMF ordering": (LU + " -{0}mat_mumps_icntl_7 2", False),
@@ -63,7 +67,7 @@ SOLVERS = {
     # itself (1 iteration), on 2 ranks half the fronts each and no communication in the factor
     **{f"ASM({k}) / MUMPS LU subdomains": (
         KRYLOV + f" -{{0}}pc_type asm -{{0}}pc_asm_overlap {k} -{{0}}sub_pc_type lu "
-        "-{0}sub_pc_factor_mat_solver_type mumps", False) for k in (2, 8, 32)},
+        + MUMPS.replace("{0}", "{0}sub_"), False) for k in (2, 8, 32)},
     "GAMG": (KRYLOV + " -{0}pc_type gamg", False),
     "BoomerAMG": (KRYLOV + " -{0}pc_type hypre -{0}pc_hypre_type boomeramg", False),
 }
