@@ -58,7 +58,7 @@ test-long: setup
 
 RUN_ARGS ?=
 run: setup
-	cd runs && mpirun -n $(NP) ../$(PY) run_full_width.py --out ../$(OUT) $(RUN_ARGS)
+	cd runs && mpirun -n $(NP) ../$(PY) run_full_width.py --out $(abspath $(OUT)) $(RUN_ARGS)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
