@@ -12,13 +12,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from coarse import COARSE_ARGS as COARSE_MESH
 from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "runs" / "run_full_width.py"
-COARSE_MESH = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um",
-               "--set", "numerics.h_groove=200 um", "--set", "numerics.h_wrap_line=150 um",
-               "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm"]
 COARSE = ["--set", "operation.tape_speed=0", *COARSE_MESH]
 
 pytestmark = [pytest.mark.serial_only,

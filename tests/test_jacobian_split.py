@@ -2,6 +2,7 @@
 Newton step: the sum must be the Jacobian of the whole residual, with its quadrature."""
 import pytest
 import ufl
+from coarse import COARSE
 from dolfinx import fem
 from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
@@ -11,9 +12,6 @@ from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SteadySolver
 from solver.problem import TapeProblem
 from solver.scene import load_scene
-
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 
 
 @pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"], ["numerics.degree=3"],

@@ -3,6 +3,7 @@ it is zero: a state that takes the boundary values gives the residual with the l
 that does not still gets it."""
 import numpy as np
 import pytest
+from coarse import COARSE
 from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -12,9 +13,6 @@ from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SteadySolver
 from solver.problem import TapeProblem
 from solver.scene import load_scene
-
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 
 
 def _lifted_residual(problem, x):

@@ -2,6 +2,7 @@
 it lives, taken out with the last solver under that prefix, the user's own options kept."""
 from pathlib import Path
 
+from coarse import COARSE
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -11,8 +12,7 @@ from solver.problem import TapeProblem
 from solver.scene import load_scene
 
 SCENE = Path(__file__).resolve().parents[1] / "runs" / "ch4_single_land_50_450.toml"
-SMALL = ["roller.land_width=300 um", "roller.groove_width=500 um", "numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-         "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
+SMALL = ["roller.land_width=300 um", "roller.groove_width=500 um", *COARSE]
 
 
 def _problem():

@@ -18,6 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from coarse import COARSE_ARGS
 from mpi4py import MPI
 
 from solver.fields_h5 import FieldsError, read_fields
@@ -25,10 +26,7 @@ from solver.fields_h5 import FieldsError, read_fields
 ROOT = Path(__file__).resolve().parents[1]
 SOLVER = ROOT / "runs" / "run_full_width.py"
 CLI = ROOT / "runs" / "postprocess.py"
-SMALL = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um",
-         "--set", "numerics.h_groove=200 um", "--set", "numerics.h_wrap_line=150 um",
-         "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm",
-         "--set", "tape.width=2.4 mm"]
+SMALL = [*COARSE_ARGS, "--set", "tape.width=2.4 mm"]
 CSV_NAMES = ("lateral_wrap_centre.csv", "longitudinal_centre_land.csv")
 
 pytestmark = [pytest.mark.serial_only,

@@ -1,6 +1,7 @@
 """solver.reduced.DropDiagonalRows, the steady solvers' default preconditioner: the same
 solution as LU on the whole matrix, and an inner failure that the solver's error names."""
 import pytest
+from coarse import COARSE
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -10,9 +11,6 @@ from solver.nonlinear import SolverError, SteadySolver
 from solver.problem import TapeProblem
 from solver.reduced import diagonal_only_rows
 from solver.scene import load_scene
-
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 
 
 def _problem(extra=()):

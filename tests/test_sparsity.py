@@ -3,6 +3,7 @@ Jacobian assembles into it to the same values as into dolfinx's pattern) and not
 couplings across interior facets, which no form fills."""
 import pytest
 import ufl
+from coarse import COARSE
 from dolfinx import fem
 from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
@@ -14,8 +15,6 @@ from solver.scene import load_scene
 from solver.sparsity import jacobian_matrix
 
 GLOBAL = PETSc.Mat.InfoType.GLOBAL_SUM
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 
 
 def _problem(extra):

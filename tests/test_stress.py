@@ -4,6 +4,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from coarse import COARSE
 from mpi4py import MPI
 
 from solver.mesh import geometry_params
@@ -13,9 +14,6 @@ from solver.scene import load_scene
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
 import stress_test  # noqa: E402
 
-# the single-land base on a coarse mesh (the stress test's own mesh is the default one)
-COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
-          "numerics.h_wrap_line=150 um", "numerics.h_wrap=1 mm", "numerics.h_free=1 mm"]
 ALL_CASES = stress_test.sweep_cases() + stress_test.corner_cases() + stress_test.full_width_cases()
 
 

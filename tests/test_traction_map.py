@@ -8,15 +8,13 @@ import shutil
 from pathlib import Path
 
 import pytest
+from coarse import COARSE_ARGS
 from launch import mpirun
 from mpi4py import MPI
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "runs" / "traction_map.py"
-SMALL = ["--set", "numerics.h_land_edge=30 um", "--set", "numerics.h_land=75 um",
-         "--set", "numerics.h_groove=200 um", "--set", "numerics.h_wrap_line=150 um",
-         "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm",
-         "--set", "tape.width=1.5 mm", "--set", "analysis.domain=full-width"]
+SMALL = [*COARSE_ARGS, "--set", "tape.width=1.5 mm", "--set", "analysis.domain=full-width"]
 QUICK = ["--quick", *SMALL]  # (2LL, 2LG) in {(300, 600), (600, 600)} um, V in {1, 2} m/s, T 0.5 N
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre")
