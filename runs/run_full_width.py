@@ -139,7 +139,8 @@ def report(figures: dict, out_dir: Path, say) -> None:
         say(f"transient: {tr['reason_name']} at t = {tr['time_s']:.4g} s, {tr['steps']} steps "
             f"({tr['rejected_steps']} rejected), dt {tr['dt_smallest_s']:.3g} - "
             f"{tr['dt_largest_s']:.3g} s, {tr['wall_time_s']:.1f} s")
-    say(f"converged: {s['snes_reason_name']} after {s['newton_iterations']} Newton iterations, "
+    say(f"converged: {s['snes_reason_name']} after {s['newton_iterations']} Newton iterations "
+        f"({s.get('reused_jacobians', 0)} reusing a factorisation), "
         f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "
         f"{s['wall_time_s']:.1f} s")
     say(f"traction ratio {figures['traction_ratio']:.4f}, flying height "

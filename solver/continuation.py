@@ -58,7 +58,7 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
             problem.set_speed(0.0)
             steps = dry(problem, n, final=not problem.with_air and not loose)
         if problem.with_air:
-            solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+            solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
             at = (f" at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
                   f"contact.compliance = {scene.contact.compliance:g} Pa)") if soft else ""
             steps += _speed(problem, solver, scene, start_fraction, rejected,
@@ -73,7 +73,8 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
                      sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
-                     rejected_steps=len(rejected))
+                     rejected_steps=len(rejected),
+                     reused_jacobians=sum(s.reused_jacobians for s in tried))
 
 
 def dry(problem, n, final: bool) -> list[SolveInfo]:
@@ -85,7 +86,8 @@ def dry(problem, n, final: bool) -> list[SolveInfo]:
     if problem.with_air:
         problem.sync()
         target.u.interpolate(problem.w)
-    solver = SteadySolver(target, rtol=n.rtol, max_it=n.max_it, prefix=DRY_PREFIX, symmetric=True)
+    solver = SteadySolver(target, rtol=n.rtol, max_it=n.max_it, prefix=DRY_PREFIX, symmetric=True,
+                          reuse=n.jacobian_reuse)
     try:
         steps = _dry(target, solver, n, final)
     finally:
@@ -270,7 +272,7 @@ def _rejected(solver, start_try: float) -> SolveInfo:
     snes = solver.snes
     return SolveInfo(False, snes.getConvergedReason(), "rejected continuation step",
                      snes.getIterationNumber(), snes.getLinearSolveIterations(),
-                     time.perf_counter() - start_try)
+                     time.perf_counter() - start_try, reused_jacobians=solver.reused)
 
 
 def _restore(problem, state) -> None:

@@ -77,6 +77,19 @@ STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
 # above it (the full width's soft asperities at 2e-10) is still a stall.
 CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
 TANGENT_EPS = 1e-6  # relative step of the forward difference of the residual in a parameter
+# Chord steps (numerics.jacobian_reuse, default REUSE_START): a Newton step whose residual norm
+# fell by at least a factor 1 / REUSE_START makes the next step reuse its Jacobian's
+# factorisation instead of assembling and factorising a new one, and the reuse goes on while each
+# chord step still cuts the norm by 1 / REUSE_KEEP; the step after the first that does not gets a
+# new Jacobian. Near the solution a chord step with the Jacobian of iterate j contracts the
+# residual by about C |u_j - u*| (Newton: r_{k+1} ~ C r_k^2), so a factor 1 / REUSE_START from
+# iterate j promises a chord rate of that order; a chord step costs a residual and a triangular
+# solve, a tenth of a factorisation. The convergence test stays the residual's: the answer is as
+# converged as with Newton steps alone. REUSE_KEEP is well below STALL_FACTOR ** (1 /
+# STALL_WINDOW), so chord steps never look like a stall. The default scene's final Newton on the
+# fine mesh: 4 steps and 4 factorisations -> 6 steps and 2 (docs/performance.md).
+REUSE_START = 1e-2
+REUSE_KEEP = 0.1
 
 
 class SolverError(RuntimeError):
@@ -106,6 +119,7 @@ class SolveInfo:
     continuation_steps: int = 0
     rejected_steps: int = 0  # continuation tries undone; their iterations and time are counted
     coarse_newton_iterations: int = 0  # of them on a coarse mesh first (solver.sequencing)
+    reused_jacobians: int = 0  # Newton steps that reused a factorisation (chord steps)
 
 
 def reason_name(reason: int, kind=PETSc.SNES) -> str:
@@ -176,8 +190,10 @@ class SteadySolver:
     unknown ``w`` and, for a VI, ``bounds(vec)``."""
 
     def __init__(self, problem, rtol: float = 1e-9, max_it: int = 50, prefix: str = PREFIX,
-                 vi: bool = False, symmetric: bool = False):
-        """``symmetric``: the Jacobian is symmetric (the dry contact: DRY_DEFAULTS, LDL^T)."""
+                 vi: bool = False, symmetric: bool = False, reuse: float = REUSE_START):
+        """``symmetric``: the Jacobian is symmetric (the dry contact: DRY_DEFAULTS, LDL^T);
+        ``reuse``: the chord steps' REUSE_START (0: none; never for a VI, whose active set
+        changes)."""
         self.problem, self.prefix = problem, prefix
         comm = problem.domain.comm
         kind = VI_DEFAULTS if vi else DRY_DEFAULTS if symmetric else NEWTON_DEFAULTS
@@ -205,6 +221,9 @@ class SteadySolver:
         self._history: list[float] = []
         self._stall = False
         self._scale = 0.0  # the largest initial residual norm of the converged solves so far
+        self._reuse = 0.0 if vi else reuse
+        self._chord = False  # the last step reused a factorisation
+        self.reused = 0  # steps of the current (or last) solve that reused a factorisation
         self._path_rtol = snes.getTolerances()[0]  # numerics.rtol, or -<prefix>snes_rtol
         if not vi:
             snes.setConvergenceTest(self._converged)
@@ -234,7 +253,7 @@ class SteadySolver:
         rtol, atol, stol, max_it = snes.getTolerances()
         reasons = PETSc.SNES.ConvergedReason
         if it == 0:
-            self._history = []
+            self._history, self._chord = [], False
         self._history.append(fnorm)
         if fnorm != fnorm:
             return reasons.DIVERGED_FNORM_NAN
@@ -255,6 +274,16 @@ class SteadySolver:
         return reasons.ITERATING
 
     def _J(self, snes, x, A, P):
+        h = self._history
+        self._chord = (self._reuse > 0 and len(h) >= 2
+                       and h[-1] <= (REUSE_KEEP if self._chord else self._reuse) * h[-2])
+        if self._chord:
+            self.reused += 1  # A unchanged: the PC keeps its factorisation (PCSetUp sees the state)
+            return
+        self._assemble_jacobian(x, A)
+
+    def _assemble_jacobian(self, x, A) -> None:
+        """The Jacobian at ``x`` into ``A`` (its state changes: the next linear solve factorises)."""
         self._update(x)
         A.zeroEntries()
         fem_petsc.assemble_matrix(A, self.problem.jacobian_state, self.problem.bcs)
@@ -286,10 +315,15 @@ class SteadySolver:
         """du/d(ln value) at the problem's state, a converged solve's, where ``set_parameter``
         sets the parameter (a speed fraction, a compliance) to ``value`` > 0: the solution of
         J t = -dF/d(ln value), with dF a forward difference of relative step TANGENT_EPS and J
-        the factorisation of the solve just converged (its last Newton step's, so no new one).
+        the factorisation of the solve just converged (its last Newton step's, so no new one),
+        or, where that step was a chord step, a new one at the converged state: the reused one
+        is the Jacobian of an earlier iterate, which put the tangent 1 % off in a test.
         A continuation predicts its next state from it. None where the linear solve failed."""
         x, df, t = self.x.duplicate(), self.b.duplicate(), self.x.duplicate()
         compat.petsc_vec(self.problem.u).copy(x)
+        if self._chord:
+            self._assemble_jacobian(x, self.A)
+            self._chord = False
         self._F(None, x, df)
         df.scale(-1.0)
         set_parameter(value * (1.0 + TANGENT_EPS))
@@ -327,7 +361,7 @@ class SteadySolver:
         early when the residual stalls (continuation steps, which are retried closer)."""
         saved = self.snes.getTolerances()
         self.snes.setTolerances(rtol=rtol or saved[0], max_it=max_it or saved[3])
-        self._stall = stall
+        self._stall, self.reused = stall, 0
         try:
             return self._solve(what)
         finally:
@@ -361,7 +395,7 @@ class SteadySolver:
         self.problem.sync()
         reason = self.snes.getConvergedReason()
         info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
-                         self.snes.getLinearSolveIterations(), wall)
+                         self.snes.getLinearSolveIterations(), wall, reused_jacobians=self.reused)
         if info.converged and self._history:
             self._scale = max(self._scale, self._history[0])
         if reason == STALLED and self._stall:

@@ -139,6 +139,7 @@ def summary(result: SteadyResult) -> dict:
                    "linear_iterations": info.linear_iterations, "continuation_steps": info.continuation_steps,
                    "rejected_continuation_steps": info.rejected_steps,
                    "coarse_mesh_newton_iterations": info.coarse_newton_iterations,
+                   "reused_jacobians": info.reused_jacobians,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
                    "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),

@@ -203,7 +203,8 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
                      first.linear_iterations + last.linear_iterations,
                      time.perf_counter() - start, continuation_steps=first.continuation_steps,
                      rejected_steps=first.rejected_steps,
-                     coarse_newton_iterations=first.newton_iterations)
+                     coarse_newton_iterations=first.newton_iterations,
+                     reused_jacobians=first.reused_jacobians + last.reused_jacobians)
 
 
 def _finish(problem, scene: Scene) -> SolveInfo:
@@ -213,7 +214,7 @@ def _finish(problem, scene: Scene) -> SolveInfo:
     problem.set_speed(1.0 if problem.with_air else 0.0)
     problem.set_compliance(scene.contact.compliance)
     n = scene.numerics
-    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it)
+    solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
     try:
         info = solver.solve("steady solve on the scene's mesh from the coarse mesh's state")
     finally:

@@ -114,11 +114,13 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
 
 
 class _StandIn:
-    """The part of SteadySolver a continuation path reads after a failed try: its prefix and,
-    through ``snes``, the reason and the iteration counts (``iterations`` each); it has no
-    factorisation, so no tangent for the predictor."""
+    """The part of SteadySolver a continuation path reads after a failed try: its prefix, the
+    steps that reused a factorisation (``reused``) and, through ``snes``, the reason and the
+    iteration counts (``iterations`` each); it has no factorisation, so no tangent for the
+    predictor."""
     prefix = "steady_"
     iterations = 3
+    reused = 0
 
     def tangent(self, set_parameter, value):
         return None

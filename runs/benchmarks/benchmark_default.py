@@ -44,13 +44,13 @@ def main() -> None:
     args = parser.parse_args()
     results = {ranks: run(ranks, args.overrides) for ranks in (1, 2)}
     print(f"scene: default{' + ' + ', '.join(args.overrides) if args.overrides else ''}")
-    print("| ranks | dofs w + p | Newton its (on the coarse mesh) | linear its | continuation steps | job wall s "
+    print("| ranks | dofs w + p | Newton its (on the coarse mesh; reusing a factorisation) | linear its | continuation steps | job wall s "
           "| solve s | peak RSS MB (max rank / all) | traction ratio | flying height nm |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for ranks, s in results.items():
         sol = s["solver"]
         print(f"| {ranks} | {s['mesh']['dofs']['w']} + {s['mesh']['dofs']['p']} | {sol['newton_iterations']} "
-              f"({sol.get('coarse_mesh_newton_iterations', 0)}) "
+              f"({sol.get('coarse_mesh_newton_iterations', 0)}; {sol.get('reused_jacobians', 0)}) "
               f"| {sol['linear_iterations']} | {sol['continuation_steps']} | {s['process_wall_s']:.1f} "
               f"| {sol['solve_time_s']:.1f} | {sol['peak_rss_MB_max_rank']:.0f} / {sol['peak_rss_MB_all_ranks']:.0f} "
               f"| {s['traction_ratio']:.5f} | {1e9 * s['flying_height_m']:.2f} |")

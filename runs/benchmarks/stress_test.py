@@ -143,7 +143,8 @@ def run_case(case: Case, comm) -> dict:
     from solver.scene import SceneError, load_scene
     row = dict(group=case.group, case=case.label, overrides="; ".join(case.overrides),
                scene="default full width" if case.scene is None else "single land",
-               converged=False, snes_reason="", newton_iterations="", continuation_steps="",
+               converged=False, snes_reason="", newton_iterations="", reused_jacobians="",
+               continuation_steps="",
                wall_time_s="", force_balance_residual="", traction_ratio="", flying_height_nm="",
                min_land_clearance_nm="", message="")
     start = time.perf_counter()
@@ -157,7 +158,8 @@ def run_case(case: Case, comm) -> dict:
         return row
     s = figures["solver"]
     row.update(converged=True, snes_reason=f"{s['snes_reason']} {s['snes_reason_name']}",
-               newton_iterations=s["newton_iterations"], continuation_steps=s["continuation_steps"],
+               newton_iterations=s["newton_iterations"], reused_jacobians=s["reused_jacobians"],
+               continuation_steps=s["continuation_steps"],
                wall_time_s=round(s["wall_time_s"], 1),
                force_balance_residual=f"{figures['force_balance_residual']:.2e}",
                traction_ratio=f"{figures['traction_ratio']:.5f}",
@@ -166,7 +168,8 @@ def run_case(case: Case, comm) -> dict:
     return row
 
 
-COLUMNS = ("group", "case", "converged", "snes_reason", "newton_iterations", "continuation_steps",
+COLUMNS = ("group", "case", "converged", "snes_reason", "newton_iterations", "reused_jacobians",
+           "continuation_steps",
            "wall_time_s", "force_balance_residual", "traction_ratio", "flying_height_nm",
            "min_land_clearance_nm", "message")
 

@@ -1,0 +1,84 @@
+"""Chord steps (numerics.jacobian_reuse, solver.nonlinear.REUSE_START / REUSE_KEEP): a Newton
+step that cut the residual enough makes the next steps reuse its factorisation; the answer is
+the one Newton's steps reach, and a reused step factorises nothing."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from coarse import COARSE
+from mpi4py import MPI
+
+from solver.mesh import build_domain, geometry_params
+from solver.nonlinear import REUSE_KEEP, REUSE_START, SteadySolver
+from solver.pipeline import solve_steady, summary
+from solver.problem import TapeProblem
+from solver.scene import load_scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
+import stress_test  # noqa: E402
+
+FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre",
+           "contact_pressure_max_over_bwp")
+
+
+def _scene(*overrides):
+    return load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, *overrides])
+
+
+@pytest.fixture(scope="module")
+def with_and_without():
+    return {reuse: summary(solve_steady(_scene(f"numerics.jacobian_reuse={reuse}"), MPI.COMM_WORLD))
+            for reuse in (REUSE_START, 0.0)}
+
+
+def test_chord_steps_reach_the_answer_of_newton_steps(with_and_without):
+    """The whole path (dry contact, speed continuation, sequencing) with and without reuse: both
+    converge to the same figures (to the residual tolerance), with fewer factorisations."""
+    chord, newton = with_and_without[REUSE_START], with_and_without[0.0]
+    assert chord["converged"] and newton["converged"]
+    assert newton["solver"]["reused_jacobians"] == 0
+    assert chord["solver"]["reused_jacobians"] > 0
+    fresh = chord["solver"]["newton_iterations"] - chord["solver"]["reused_jacobians"]
+    assert fresh < newton["solver"]["newton_iterations"]
+    for key in FIGURES:
+        assert chord[key] == pytest.approx(newton[key], rel=1e-7, abs=1e-12), key
+    assert chord["force_balance_residual"] < 1e-9
+
+
+def _factor_matrix(solver):
+    context = solver.snes.getKSP().getPC().getPythonContext()
+    return context.ksp.getPC().getFactorMatrix()
+
+
+@pytest.mark.parametrize("reuse", [REUSE_START, 0.1, 0.3], ids=["default", "0.1", "0.3"])
+def test_a_step_reuses_the_factorisation_exactly_when_the_rule_says(reuse):
+    """The dry contact at rest from a flat start (LDL^T): at every step, the factorisation's state
+    (PETSc's object state of the factor matrix, raised by each numeric factorisation) stays the
+    same exactly when the last step cut the norm by 1 / reuse (after a new Jacobian) or by
+    1 / REUSE_KEEP (after a chord step), and the count of reused steps is the solver's."""
+    scene = _scene("operation.tape_speed=0 m/s")
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver = SteadySolver(problem, rtol=1e-10, prefix="chordtest_", symmetric=True, reuse=reuse)
+    norms, states = [], []
+
+    def monitor(snes, it, fnorm):
+        norms.append(fnorm)
+        states.append(_factor_matrix(solver).stateGet() if it > 0 else None)
+
+    solver.snes.setMonitor(monitor)
+    try:
+        info = solver.solve("the dry contact from a flat start")
+    finally:
+        solver.destroy()
+    assert info.converged
+    chord, expected = False, []
+    for k in range(1, len(norms) - 1):  # the step from iterate k, after the monitor at k
+        chord = norms[k] <= (REUSE_KEEP if chord else reuse) * norms[k - 1]
+        expected.append(chord)
+    reused = [states[k + 1] == states[k] for k in range(1, len(norms) - 1)]
+    assert reused == expected
+    assert info.reused_jacobians == sum(expected)
+    assert sum(expected) > 0  # the rule is exercised (1, 5 and 5 reused steps of 11, 14, 14)
+    assert np.isfinite(norms[-1]) and norms[-1] <= 1e-10 * norms[0]
