@@ -317,7 +317,7 @@ class SteadySolver:
         J t = -dF/d(ln value), with dF a forward difference of relative step TANGENT_EPS and J
         the factorisation of the solve just converged (its last Newton step's, so no new one),
         or, where that step was a chord step, a new one at the converged state: the reused one
-        is the Jacobian of an earlier iterate, which put the tangent 1 % off in a test.
+        is the Jacobian of an earlier iterate, which put a tangent 0.8 % off in a test.
         A continuation predicts its next state from it. None where the linear solve failed."""
         x, df, t = self.x.duplicate(), self.b.duplicate(), self.x.duplicate()
         compat.petsc_vec(self.problem.u).copy(x)

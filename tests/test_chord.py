@@ -1,35 +1,24 @@
 """Chord steps (numerics.jacobian_reuse, solver.nonlinear.REUSE_START / REUSE_KEEP): a Newton
 step that cut the residual enough makes the next steps reuse its factorisation; the answer is
 the one Newton's steps reach, and a reused step factorises nothing."""
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from coarse import COARSE
 from mpi4py import MPI
+from test_stress import _solve, stress_test
 
 from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import REUSE_KEEP, REUSE_START, SteadySolver
-from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
 from solver.scene import load_scene
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runs" / "benchmarks"))
-import stress_test  # noqa: E402
 
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre",
            "contact_pressure_max_over_bwp")
 
 
-def _scene(*overrides):
-    return load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, *overrides])
-
-
 @pytest.fixture(scope="module")
 def with_and_without():
-    return {reuse: summary(solve_steady(_scene(f"numerics.jacobian_reuse={reuse}"), MPI.COMM_WORLD))
-            for reuse in (REUSE_START, 0.0)}
+    return {reuse: _solve([f"numerics.jacobian_reuse={reuse}"])[1] for reuse in (REUSE_START, 0.0)}
 
 
 def test_chord_steps_reach_the_answer_of_newton_steps(with_and_without):
@@ -47,8 +36,7 @@ def test_chord_steps_reach_the_answer_of_newton_steps(with_and_without):
 
 
 def _factor_matrix(solver):
-    context = solver.snes.getKSP().getPC().getPythonContext()
-    return context.ksp.getPC().getFactorMatrix()
+    return solver._reduced().ksp.getPC().getFactorMatrix()
 
 
 @pytest.mark.parametrize("reuse", [REUSE_START, 0.1, 0.3], ids=["default", "0.1", "0.3"])
@@ -57,7 +45,8 @@ def test_a_step_reuses_the_factorisation_exactly_when_the_rule_says(reuse):
     (PETSc's object state of the factor matrix, raised by each numeric factorisation) stays the
     same exactly when the last step cut the norm by 1 / reuse (after a new Jacobian) or by
     1 / REUSE_KEEP (after a chord step), and the count of reused steps is the solver's."""
-    scene = _scene("operation.tape_speed=0 m/s")
+    scene = load_scene(stress_test.SINGLE_LAND,
+                       [*stress_test.BASE, *COARSE, "operation.tape_speed=0 m/s"])
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
     solver = SteadySolver(problem, rtol=1e-10, prefix="chordtest_", symmetric=True, reuse=reuse)
