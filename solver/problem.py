@@ -71,6 +71,24 @@ def _pinned(form, degrees: dict):
     return ufl.Form(integrals)
 
 
+def jacobian_parts(bending, rest, u: fem.Function, rates=()) -> tuple[fem.Form, fem.Form]:
+    """The Jacobian of the residual ``bending + rest`` in ``u`` as two compiled forms, (bending
+    part, the rest), each integrated with the quadrature degrees of the whole, so that their sum
+    is its derivative. ``rates``: pairs (coefficient, shift constant) of a time integrator, each
+    adding shift * d(rest)/d(coefficient) (the bending part has no rates)."""
+    du = ufl.TrialFunction(u.function_space)
+
+    def jacobian(form):
+        J = ufl.derivative(form, u, du)
+        for rate, shift in rates:
+            J += shift * ufl.derivative(form, rate, du)
+        return J
+
+    degrees = _quadrature_degrees(jacobian(bending + rest))
+    return (fem.form(_pinned(ufl.derivative(bending, u, du), degrees)),
+            fem.form(_pinned(jacobian(rest), degrees)))
+
+
 def _const(mesh, value: float) -> fem.Constant:
     return fem.Constant(mesh, PETSc.ScalarType(value))
 
@@ -104,10 +122,7 @@ class TapeProblem:
         # terms) is linear in w, with constants that change only on a retarget: SteadySolver
         # assembles it once and adds it to the rest, assembled at every Newton step. Both parts
         # keep the quadrature degrees of the whole Jacobian, so their sum is its derivative.
-        du = ufl.TrialFunction(self.W)
-        degrees = _quadrature_degrees(ufl.derivative(self.residual_ufl, self.u, du))
-        self.jacobian_bending = fem.form(_pinned(ufl.derivative(bending, self.u, du), degrees))
-        self.jacobian_state = fem.form(_pinned(ufl.derivative(rest, self.u, du), degrees))
+        self.jacobian_bending, self.jacobian_state = jacobian_parts(bending, rest, self.u)
         p_post = self.p if self.with_air else None
         self.shell_residual_ufl = self._residual(self.w, p_post, ufl.TestFunction(self.V), None)
         self._deflection = None  # the dry companion, built on first use
@@ -261,13 +276,20 @@ class TapeProblem:
         ``u_t``, ``u_tt`` are Functions on ``W`` holding the first and second time derivatives of
         the scaled unknown ``u`` (w_hat in um/s and um/s^2; p_hat_t in 1/s, its second
         derivative unused); same scaling as the steady residual."""
+        bending, rest = self.transient_residual_parts(u_t, u_tt)
+        return bending + rest
+
+    def transient_residual_parts(self, u_t: fem.Function, u_tt: fem.Function):
+        """:meth:`transient_residual` as (the plate bending, linear in w_hat and free of the
+        rates; everything else), for a Jacobian assembled in the same two parts as the steady
+        one."""
         if self.with_air:
             (w_t, p_t), (w_tt, _) = ufl.split(u_t), ufl.split(u_tt)
             v, q = ufl.TestFunctions(self.W)
         else:
             w_t, p_t, w_tt = u_t, None, u_tt
             v, q = ufl.TestFunction(self.W), None
-        return self._residual(self.w_hat, self.p_hat, v, q, rates=(w_t, w_tt, p_t))
+        return self._residual_parts(self.w_hat, self.p_hat, v, q, rates=(w_t, w_tt, p_t))
 
     def bending_constants(self) -> tuple[float, ...]:
         """The values of the constants of the bending part of the residual (when they change,

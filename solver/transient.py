@@ -25,6 +25,11 @@ spectral radius of this scheme: exp(-k dt / m) for resolved steps and rho_inf in
 so rho_inf must stay below 1 (at rho_inf = 1 a spurious mode of modulus 1 persists at every
 step size). rho_inf = 0.5 damps the stiff contact and film modes by half per step.
 
+Each step's Newton assembles the Jacobian as the steady solver does: the plate's bending part
+once (it is linear and has no rates), the rest at every Newton iteration, and none at a chord
+step (``numerics.jacobian_reuse``, :mod:`solver.nonlinear`'s rule, within one step: its shifts
+do not change), where the factorisation of an earlier iteration of the same step is reused.
+
 Defaults are in ``TS_DEFAULTS``; any of them, and any other TS/SNES/KSP option, can be given on
 the command line under the prefix ``transient_`` (``-transient_ts_monitor``,
 ``-transient_ts_adapt_type none``, ``-transient_ts_rtol 1e-5``). The run stops at a steady state
@@ -39,13 +44,14 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import ufl
 from dolfinx import fem
 from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.nonlinear import NEWTON_DEFAULTS, SolverError, lift, reason_name, set_default_options
+from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, lift, reason_name,
+                              set_default_options)
+from solver.problem import jacobian_parts
 from solver.scene import Transient
 from solver.sparsity import jacobian_matrix
 
@@ -89,6 +95,7 @@ class TransientInfo:
     rate_per_s: float
     wall_time_s: float
     predicted_starts: int = 0  # Newton solves started from the prediction X0 + dt V0
+    reused_jacobians: int = 0  # Newton steps that reused a factorisation (chord steps)
 
 
 def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
@@ -124,14 +131,18 @@ class TransientSolver:
         self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
         self.shift_v = fem.Constant(mesh, PETSc.ScalarType(0.0))
         self.shift_a = fem.Constant(mesh, PETSc.ScalarType(0.0))
-        residual = problem.transient_residual(self.u_t, self.u_tt)
-        du = ufl.TrialFunction(W)
-        jacobian = (ufl.derivative(residual, problem.u, du)
-                    + self.shift_v * ufl.derivative(residual, self.u_t, du)
-                    + self.shift_a * ufl.derivative(residual, self.u_tt, du))
-        self.F, self.J = fem.form(residual), fem.form(jacobian)
+        bending, rest = problem.transient_residual_parts(self.u_t, self.u_tt)
+        self.F = fem.form(bending + rest)
+        # As in SteadySolver: the plate's bending Jacobian is linear in w and has no rates, so
+        # it is assembled once (again when its constants change) and added to the rest.
+        self.J_bending, self.J_state = jacobian_parts(
+            bending, rest, problem.u, rates=((self.u_t, self.shift_v), (self.u_tt, self.shift_a)))
         self.b = fem_petsc.create_vector(self.F)
-        self.A = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
+        self.B = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
+        self.A, self._bending_key = self.B.duplicate(), None
+        self._reuse = problem.scene.numerics.jacobian_reuse
+        self._history: list[float] = []  # residual norms of the current Newton solve
+        self._chord, self.reused = False, 0
         self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
         self._guess, self._guess_f = self.b.duplicate(), self.b.duplicate()
         self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
@@ -141,8 +152,8 @@ class TransientSolver:
 
     def _make_ts(self, comm) -> PETSc.TS:
         s = self.settings
-        set_default_options(self.prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=s.dt_min,
-                                              ts_adapt_dt_max=s.dt_max))
+        self._defaults = set_default_options(self.prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=s.dt_min,
+                                                               ts_adapt_dt_max=s.dt_max))
         ts = PETSc.TS().create(comm)
         ts.setOptionsPrefix(self.prefix)
         ts.setI2Function(self._residual, self.b)
@@ -152,6 +163,7 @@ class TransientSolver:
         ts.setErrorIfStepFails(False)
         ts.setPostStep(self._post_step)
         ts.setFromOptions()
+        ts.getSNES().setMonitor(self._monitor)
         if self.predict:
             ts.getSNES().setInitialGuess(self._initial_guess)
         if self.problem.with_air and not self.pressure_in_error:
@@ -209,18 +221,45 @@ class TransientSolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, self.F)
-        lift(b, (self.J,), bcs, x, self._offset)
+        lift(b, (self.J_state, self.J_bending), bcs, x, self._offset)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, bcs, x, -1.0)
 
+    def _monitor(self, snes, it, fnorm) -> None:
+        if it == 0:
+            self._history, self._chord = [], False
+        self._history.append(fnorm)
+
     def _jacobian(self, ts, t, x, xdot, xddot, shift_v, shift_a, A, P):
+        """The Jacobian into ``A``, or, as SteadySolver's chord steps (numerics.jacobian_reuse),
+        ``A`` left as it is after a Newton step of this solve that cut the residual norm
+        1 / jacobian_reuse times, and after each chord step that cut it 1 / REUSE_KEEP times:
+        the PC then keeps its factorisation. Within one TS step the shifts do not change."""
+        h = self._history
+        self._chord = (self._reuse > 0 and len(h) >= 2
+                       and h[-1] <= (REUSE_KEEP if self._chord else self._reuse) * h[-2])
+        if self._chord:
+            self.reused += 1
+            return
         self._set_time(t)
         for vec, f in ((x, self.problem.u), (xdot, self.u_t), (xddot, self.u_tt)):
             self._load(vec, f)
         self.shift_v.value, self.shift_a.value = shift_v, shift_a
         A.zeroEntries()
-        fem_petsc.assemble_matrix(A, self.J, self.problem.bcs)
+        fem_petsc.assemble_matrix(A, self.J_state, self.problem.bcs)
         A.assemble()
+        A.axpy(1.0, self._bending_matrix(), structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+
+    def _bending_matrix(self) -> PETSc.Mat:
+        """The bending Jacobian (zero diagonal on the Dirichlet rows), assembled again only when
+        its constants changed."""
+        key = self.problem.bending_constants()
+        if key != self._bending_key:
+            self.B.zeroEntries()
+            fem_petsc.assemble_matrix(self.B, self.J_bending, self.problem.bcs, diagonal=0.0)
+            self.B.assemble()
+            self._bending_key = key
+        return self.B
 
     def _initial_guess(self, snes, x) -> None:
         """Newton's start for a step: the last accepted state moved along its rate,
@@ -264,6 +303,18 @@ class TransientSolver:
         self._load(v, self.u_t)
         self.problem.sync()
 
+    def destroy(self) -> None:
+        """Free the PETSc objects now (the TS holds this solver's callbacks, a reference cycle)
+        and take the defaults it put under its prefix out of the options database (the user's
+        own options stay)."""
+        for obj in (self.ts, self.A, self.B, self.b, self.X, self.V, self._offset, self._guess,
+                    self._guess_f):
+            obj.destroy()
+        opts = PETSc.Options()
+        for key in self._defaults:
+            opts.delValue(self.prefix + key)
+        self._defaults = []
+
     # -- run ------------------------------------------------------------------------------
     def solve(self) -> TransientInfo:
         """Integrate from the current state to a steady state or the final time."""
@@ -274,6 +325,7 @@ class TransientSolver:
         ts.setTimeStep(self.dt0)
         ts.setStepNumber(0)
         ts.setSolution2(self.X, self.V)
+        self.reused = 0
         self._set_time(self.t0)
         if self.observer is not None:
             self.observer(self, self.t0)
@@ -293,7 +345,7 @@ class TransientSolver:
                              ts.getStepNumber(), ts.getStepRejections(), ts.getSNESFailures(),
                              ts.getSNESIterations(), ts.getKSPIterations(),
                              float(self.dt_range[0]), float(self.dt_range[1]), float(self.rate), wall,
-                             self.predictions[0])
+                             self.predictions[0], self.reused)
         if not info.converged:
             raise SolverError(
                 f"transient run failed: TS reason {reason} ({info.reason_name}) at t = "

@@ -71,3 +71,45 @@ def test_a_step_reuses_the_factorisation_exactly_when_the_rule_says(reuse):
     assert info.reused_jacobians == sum(expected)
     assert sum(expected) > 0  # the rule is exercised (1, 5 and 5 reused steps of 11, 14, 14)
     assert np.isfinite(norms[-1]) and norms[-1] <= 1e-10 * norms[0]
+
+
+def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
+    """The transient's Newton (TSALPHA2's SNES) with chord steps and without
+    (numerics.jacobian_reuse = 0): the narrow scene's first 20 us from the dry contact at rest at
+    full speed, with the benchmark's loose step tolerances. The same accepted and rejected steps
+    to the same state (to the Newton tolerance), fewer factorisations with them."""
+    from test_transient import benchmark_transient
+
+    from solver.pipeline import dry_state
+    from solver.transient import TransientSolver
+    from petsc4py import PETSc
+    bench = benchmark_transient()
+    runs = {}
+    for reuse in (REUSE_START, 0.0):
+        scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
+                                  "transient.speed_schedule=", f"numerics.jacobian_reuse={reuse}"])
+        problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+        start = dry_state(problem, scene)
+        prefix = f"chord_transient_{reuse > 0:d}_"
+        for key, value in bench.LOOSE.items():
+            PETSc.Options()[prefix + key.removeprefix("transient_")] = value
+        solver = TransientSolver(problem, scene.transient, prefix=prefix)
+        solver.set_state(start)
+        try:
+            runs[reuse] = solver.solve(), problem.u.x.array.copy()
+        finally:
+            solver.destroy()
+            for key in bench.LOOSE:
+                PETSc.Options().delValue(prefix + key.removeprefix("transient_"))
+    (chord, u_chord), (newton, u_newton) = runs[REUSE_START], runs[0.0]
+    comm = MPI.COMM_WORLD
+    diff = comm.allreduce(float(np.abs(u_chord - u_newton).max()), op=MPI.MAX)
+    scale = comm.allreduce(float(np.abs(u_newton).max()), op=MPI.MAX)
+    print(f"chord: {chord.newton_iterations} Newton its, {chord.reused_jacobians} reused, "
+          f"{chord.steps} steps; Newton alone: {newton.newton_iterations}; state difference "
+          f"{diff / scale:.1e}")
+    assert (chord.steps, chord.rejected_steps) == (newton.steps, newton.rejected_steps)
+    assert chord.time_s == pytest.approx(newton.time_s, rel=1e-12)
+    assert diff < 1e-6 * scale
+    assert newton.reused_jacobians == 0 and chord.reused_jacobians > 0
+    assert chord.newton_iterations - chord.reused_jacobians < newton.newton_iterations

@@ -38,3 +38,32 @@ def test_jacobian_in_parts_is_the_whole_jacobian(extra):
     norm = J.norm()
     J.axpy(-1.0, solver.A)
     assert J.norm() <= 1e-12 * norm
+
+
+@pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"]], ids=["with air", "dry"])
+def test_transient_jacobian_in_parts_is_the_whole_jacobian(extra):
+    """The transient solver's Jacobian (the bending part assembled once, plus the rest with
+    the rate terms at nonzero shifts) equals the whole transient Jacobian, also after a
+    constant of the bending part changed (the cached bending matrix is assembled again)."""
+    from solver.transient import TransientSolver
+    scene = load_scene(None, COARSE + extra)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver = TransientSolver(problem, scene.transient, prefix="split_test_")
+    x = solver.X
+    compat.petsc_vec(problem.u).copy(x)
+    du = ufl.TrialFunction(problem.W)
+    residual = problem.transient_residual(solver.u_t, solver.u_tt)
+    whole = fem.form(ufl.derivative(residual, problem.u, du)
+                     + solver.shift_v * ufl.derivative(residual, solver.u_t, du)
+                     + solver.shift_a * ufl.derivative(residual, solver.u_tt, du))
+    for stiffer in (1.0, 1.3):
+        problem.c["D"].value *= stiffer
+        solver._jacobian(solver.ts, 0.0, x, solver.V, solver.V, 1e4, 1e8, solver.A, solver.A)
+        J = fem_petsc.create_matrix(whole)
+        fem_petsc.assemble_matrix(J, whole, problem.bcs)
+        J.assemble()
+        norm = J.norm()
+        J.axpy(-1.0, solver.A)
+        assert J.norm() <= 1e-12 * norm
+    solver.destroy()

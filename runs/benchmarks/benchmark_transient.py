@@ -96,7 +96,8 @@ def _run(args, comm) -> int:
         f"mesh {figures['mesh']['cells']} cells, dofs {figures['mesh']['dofs']}, {comm.size} rank(s)")
     say(f"transient TS: {tr['reason_name']} at t = {tr['time_s']:.4g} s; {tr['steps']} steps, "
         f"{tr['rejected_steps']} rejected, {tr['newton_iterations']} Newton its "
-        f"({tr['predicted_starts']} solves started from the prediction), {wall:.1f} s; "
+        f"({tr['predicted_starts']} solves started from the prediction, "
+        f"{tr.get('reused_jacobians', 0)} steps reusing a factorisation), {wall:.1f} s; "
         f"dt {tr['dt_smallest_s']:.3g} - {tr['dt_largest_s']:.3g} s; traction "
         f"{figures['traction_ratio']:.6f} ({_rel(figures['traction_ratio'], steady['traction_ratio'])}), "
         f"flying height {figures['flying_height_m'] * 1e9:.2f} nm "
