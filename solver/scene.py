@@ -248,7 +248,8 @@ class Numerics(_Params):
     jacobian_reuse: float = _q(1e-2, ge=0, lt=1, doc="a Newton step that cuts the residual norm "
                                "by at least 1 / this makes the next steps reuse its Jacobian's "
                                "factorisation while each cuts it by 10 (solver.nonlinear, "
-                               "REUSE_KEEP); 0: a new Jacobian at every step")
+                               "REUSE_KEEP; in a transient run within each time step); 0: a "
+                               "new Jacobian at every step")
     rigid_vi: bool = _flag(False, "rigid contact: finish the penalty continuation with the SNES VI "
                                   "(exact h >= 0 at the nodes; may cycle on contact patches)")
 
