@@ -121,7 +121,8 @@ class TransientSolver:
     ``u_t``."""
 
     def __init__(self, problem, settings: Transient, prefix: str = PREFIX,
-                 observer: Callable | None = None):
+                 observer: Callable | None = None, reuse: float | None = None):
+        """``reuse``: the chord steps' start (None: the scene's numerics.jacobian_reuse)."""
         self.problem, self.settings, self.prefix, self.observer = problem, settings, prefix, observer
         opts = PETSc.Options()
         self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
@@ -140,7 +141,7 @@ class TransientSolver:
         self.b = fem_petsc.create_vector(self.F)
         self.B = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
         self.A, self._bending_key = self.B.duplicate(), None
-        self._reuse = problem.scene.numerics.jacobian_reuse
+        self._reuse = problem.scene.numerics.jacobian_reuse if reuse is None else reuse
         self._history: list[float] = []  # residual norms of the current Newton solve
         self._chord, self.reused = False, 0
         self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()

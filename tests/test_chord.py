@@ -74,35 +74,35 @@ def test_a_step_reuses_the_factorisation_exactly_when_the_rule_says(reuse):
 
 
 def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
-    """The transient's Newton (TSALPHA2's SNES) with chord steps and without
-    (numerics.jacobian_reuse = 0): the narrow scene's first 20 us from the dry contact at rest at
-    full speed, with the benchmark's loose step tolerances. The same accepted and rejected steps
-    to the same state (to the Newton tolerance), fewer factorisations with them."""
+    """The transient's Newton (TSALPHA2's SNES) with chord steps and without (reuse 0): the
+    narrow scene's first 20 us from the dry contact at rest at full speed, with the benchmark's
+    loose step tolerances. The same accepted and rejected steps to the same state (to the
+    Newton tolerance), fewer factorisations with them."""
+    from petsc4py import PETSc
     from test_transient import benchmark_transient
 
     from solver.pipeline import dry_state
     from solver.transient import TransientSolver
-    from petsc4py import PETSc
     bench = benchmark_transient()
-    runs = {}
+    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
+                              "transient.speed_schedule="])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    start = dry_state(problem, scene)
+    opts, runs = PETSc.Options(), {}
     for reuse in (REUSE_START, 0.0):
-        scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
-                                  "transient.speed_schedule=", f"numerics.jacobian_reuse={reuse}"])
-        problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
-        start = dry_state(problem, scene)
         prefix = f"chord_transient_{reuse > 0:d}_"
         for key, value in bench.LOOSE.items():
-            PETSc.Options()[prefix + key.removeprefix("transient_")] = value
-        solver = TransientSolver(problem, scene.transient, prefix=prefix)
+            opts[prefix + key.removeprefix("transient_")] = value
+        solver = TransientSolver(problem, scene.transient, prefix=prefix, reuse=reuse)
         solver.set_state(start)
         try:
             runs[reuse] = solver.solve(), problem.u.x.array.copy()
         finally:
             solver.destroy()
             for key in bench.LOOSE:
-                PETSc.Options().delValue(prefix + key.removeprefix("transient_"))
+                opts.delValue(prefix + key.removeprefix("transient_"))
     (chord, u_chord), (newton, u_newton) = runs[REUSE_START], runs[0.0]
-    comm = MPI.COMM_WORLD
+    comm = problem.domain.comm
     diff = comm.allreduce(float(np.abs(u_chord - u_newton).max()), op=MPI.MAX)
     scale = comm.allreduce(float(np.abs(u_newton).max()), op=MPI.MAX)
     print(f"chord: {chord.newton_iterations} Newton its, {chord.reused_jacobians} reused, "
