@@ -74,6 +74,18 @@ TS_DEFAULTS = {
     "snes_max_it": 12,
 }
 STEADY_STEPS = 3  # consecutive steps below the steady tolerance
+# A step's Newton has also converged once its residual norm is below PATH_RTOL times the path's
+# scale: the residual at the start state with the schedules' largest speed and tension (what the
+# whole change must remove), or the largest initial residual norm of an accepted step if larger
+# (-transient_path_rtol; 0: snes_rtol alone). A good prediction starts a step at 1e-3 of that
+# scale or less, so snes_rtol = 1e-8 of the step's start asks for 1e-11 of the scale or less, and
+# near the contact's and the film's switches Newton stalls above it, fails and shortens the step
+# (the full width from rest: 7 of its 13 Newton failures were plateaus at 1e-11-5e-11 after
+# starts of 1e-7). With 1e-6 (measured, tests/test_chord.py and README "Transient runs"): 1 Newton
+# failure instead of 13 there and 159 s instead of 396 s; on fixed steps, the states within
+# 2.2e-5 of max|u| (0.26 nm of w after 50 steps, against the TS's atol of 1 nm) and the traction
+# history within 7e-6 of the strict Newton's.
+PATH_RTOL = 1e-6
 RESTART_STEP = 1e-4  # first step after a restart, as a fraction of the checkpoint's step
 
 
@@ -127,6 +139,8 @@ class TransientSolver:
         opts = PETSc.Options()
         self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
         self.predict = opts.getBool(prefix + "predictor", True)
+        self.path_rtol = opts.getReal(prefix + "path_rtol", PATH_RTOL)
+        self._scale, self._start_norm = 0.0, 0.0  # the path's scale; this solve's first norm
         self.predictions = [0, 0]  # Newton starts from the prediction / from TS's own guess
         W, mesh = problem.W, problem.domain.mesh
         self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
@@ -165,6 +179,7 @@ class TransientSolver:
         ts.setPostStep(self._post_step)
         ts.setFromOptions()
         ts.getSNES().setMonitor(self._monitor)
+        self._atol = ts.getSNES().getTolerances()[1]  # snes_atol, below the path's bound
         if self.predict:
             ts.getSNES().setInitialGuess(self._initial_guess)
         if self.problem.with_air and not self.pressure_in_error:
@@ -216,6 +231,9 @@ class TransientSolver:
     # -- PETSc callbacks ------------------------------------------------------------------
     def _residual(self, ts, t, x, xdot, xddot, b):
         self._set_time(t)
+        self._assemble_residual(x, xdot, xddot, b)
+
+    def _assemble_residual(self, x, xdot, xddot, b) -> None:
         for vec, f in ((x, self.problem.u), (xdot, self.u_t), (xddot, self.u_tt)):
             self._load(vec, f)
         bcs = self.problem.bcs
@@ -227,8 +245,12 @@ class TransientSolver:
         fem_petsc.set_bc(b, bcs, x, -1.0)
 
     def _monitor(self, snes, it, fnorm) -> None:
+        """Record this solve's residual norms (for the chord steps) and, at its start, set its
+        absolute tolerance to PATH_RTOL times the path's scale (SNES's atol is read at every
+        convergence test, this one's included)."""
         if it == 0:
-            self._history, self._chord = [], False
+            self._history, self._chord, self._start_norm = [], False, fnorm
+            snes.setTolerances(atol=max(self.path_rtol * self._scale, self._atol))
         self._history.append(fnorm)
 
     def _jacobian(self, ts, t, x, xdot, xddot, shift_v, shift_a, A, P):
@@ -280,7 +302,20 @@ class TransientSolver:
             self._guess.copy(x)
         self.predictions[0 if better else 1] += 1
 
+    def _start_scale(self) -> float:
+        """||F|| at the start state with the schedules' largest speed and tension fractions
+        (no acceleration): the residual that the run's change of state must remove, the path's
+        scale for PATH_RTOL (a run that starts at rest and ramps the speed up: the full
+        start-up's; one that starts at its steady state: about zero, so snes_rtol decides)."""
+        s, p = self.settings, self.problem
+        p.set_tension(max((v for _, v in s.tension_points), default=1.0))
+        p.set_speed(max((v for _, v in s.speed_points), default=1.0))
+        self._guess.set(0.0)
+        self._assemble_residual(self.X, self.V, self._guess, self._guess_f)
+        return self._guess_f.norm()
+
     def _post_step(self, ts) -> None:
+        self._scale = max(self._scale, self._start_norm)
         t = ts.getTime()
         dt = t - ts.getPrevTime()
         self.dt_range = [min(self.dt_range[0], dt), max(self.dt_range[1], dt)]
@@ -327,6 +362,7 @@ class TransientSolver:
         ts.setStepNumber(0)
         ts.setSolution2(self.X, self.V)
         self.reused = 0
+        self._scale = max(self._scale, self._start_scale())
         self._set_time(self.t0)
         if self.observer is not None:
             self.observer(self, self.t0)

@@ -76,8 +76,9 @@ def test_a_step_reuses_the_factorisation_exactly_when_the_rule_says(reuse):
 def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
     """The transient's Newton (TSALPHA2's SNES) with chord steps and without (reuse 0): the
     narrow scene's first 20 us from the dry contact at rest at full speed, with the benchmark's
-    loose step tolerances. The same accepted and rejected steps to the same state (to the
-    Newton tolerance), fewer factorisations with them."""
+    loose step tolerances and Newton to snes_rtol alone (path_rtol 0). The same accepted and
+    rejected steps to the same state (to the Newton tolerance), fewer factorisations with
+    them."""
     from petsc4py import PETSc
     from test_transient import benchmark_transient
 
@@ -91,7 +92,7 @@ def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
     opts, runs = PETSc.Options(), {}
     for reuse in (REUSE_START, 0.0):
         prefix = f"chord_transient_{reuse > 0:d}_"
-        for key, value in bench.LOOSE.items():
+        for key, value in {**bench.LOOSE, "transient_path_rtol": 0.0}.items():
             opts[prefix + key.removeprefix("transient_")] = value
         solver = TransientSolver(problem, scene.transient, prefix=prefix, reuse=reuse)
         solver.set_state(start)
@@ -99,7 +100,7 @@ def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
             runs[reuse] = solver.solve(), problem.u.x.array.copy()
         finally:
             solver.destroy()
-            for key in bench.LOOSE:
+            for key in (*bench.LOOSE, "transient_path_rtol"):
                 opts.delValue(prefix + key.removeprefix("transient_"))
     (chord, u_chord), (newton, u_newton) = runs[REUSE_START], runs[0.0]
     comm = problem.domain.comm
@@ -113,3 +114,43 @@ def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
     assert diff < 1e-6 * scale
     assert newton.reused_jacobians == 0 and chord.reused_jacobians > 0
     assert chord.newton_iterations - chord.reused_jacobians < newton.newton_iterations
+
+
+def test_transient_path_tolerance_leaves_the_states_and_saves_iterations():
+    """A step's Newton also stops at PATH_RTOL times the path's scale (solver.transient):
+    on fixed steps (the same times either way) through the first 0.5 ms of the narrow scene's
+    speed ramp from the dry contact, the states with it and without (-<prefix>path_rtol 0)
+    agree to a tenth of the TS's relative tolerance (1e-3; measured: 2.2e-5 of max|u|, 0.26 nm
+    of w against the TS's 1 nm), with fewer Newton iterations (56 against 178)."""
+    from petsc4py import PETSc
+    from test_transient import benchmark_transient
+
+    from solver.pipeline import dry_state
+    from solver.transient import PATH_RTOL, TransientSolver
+    bench = benchmark_transient()
+    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=0.5 ms",
+                              "transient.dt_initial=10 us", "transient.dt_max=10 us"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    start = dry_state(problem, scene)
+    opts, runs = PETSc.Options(), {}
+    for path_rtol in (PATH_RTOL, 0.0):
+        prefix = f"path_transient_{path_rtol > 0:d}_"
+        opts[prefix + "ts_adapt_type"] = "none"
+        opts[prefix + "path_rtol"] = path_rtol
+        solver = TransientSolver(problem, scene.transient, prefix=prefix)
+        solver.set_state(start)
+        try:
+            runs[path_rtol] = solver.solve(), problem.u.x.array.copy()
+        finally:
+            solver.destroy()
+            for key in ("ts_adapt_type", "path_rtol"):
+                opts.delValue(prefix + key)
+    (path, u_path), (strict, u_strict) = runs[PATH_RTOL], runs[0.0]
+    comm = problem.domain.comm
+    diff = comm.allreduce(float(np.abs(u_path - u_strict).max()), op=MPI.MAX)
+    scale = comm.allreduce(float(np.abs(u_strict).max()), op=MPI.MAX)
+    print(f"path tolerance: {path.newton_iterations} Newton its, without: "
+          f"{strict.newton_iterations}, {path.steps} steps; state difference {diff / scale:.1e}")
+    assert path.steps == strict.steps == 50 and path.rejected_steps == strict.rejected_steps == 0
+    assert diff < 1e-4 * scale
+    assert path.newton_iterations < strict.newton_iterations

@@ -260,9 +260,9 @@ def test_predictor_saves_newton_iterations_to_the_same_state():
     """The narrow scene's first 20 us from the dry contact at rest at full speed from t = 0
     (the benchmark's loose step tolerances; under its ramp Newton takes 2 iterations a step
     either way), with each step's Newton started from the prediction X0 + dt V0 where it
-    lowers the residual (the default) and from X0 alone (-transient_predictor 0): the same
-    steps to the same state (to the Newton tolerance), the prediction taken at most steps,
-    fewer Newton iterations."""
+    lowers the residual (the default) and from X0 alone (-transient_predictor 0), Newton to
+    snes_rtol alone (path_rtol 0): the same steps to the same state (to the Newton
+    tolerance), the prediction taken at most steps, fewer Newton iterations."""
     from solver.pipeline import dry_state
     bench = benchmark_transient()
     scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
@@ -277,6 +277,7 @@ def test_predictor_saves_newton_iterations_to_the_same_state():
         for key, value in bench.LOOSE.items():
             opts[prefix + key.removeprefix("transient_")] = value
         opts[prefix + "predictor"] = predict
+        opts[prefix + "path_rtol"] = 0.0
         solver = TransientSolver(problem, scene.transient, prefix=prefix)
         solver.set_state(start)
         runs[predict] = solver.solve(), problem.u.x.array.copy()
