@@ -79,39 +79,17 @@ def test_transient_chord_steps_take_the_same_steps_to_the_same_state():
     loose step tolerances and Newton to snes_rtol alone (path_rtol 0). The same accepted and
     rejected steps to the same state (to the Newton tolerance), fewer factorisations with
     them."""
-    from petsc4py import PETSc
-    from test_transient import benchmark_transient
-
-    from solver.pipeline import dry_state
-    from solver.transient import TransientSolver
-    bench = benchmark_transient()
-    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
-                              "transient.speed_schedule="])
-    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
-    start = dry_state(problem, scene)
-    opts, runs = PETSc.Options(), {}
-    for reuse in (REUSE_START, 0.0):
-        prefix = f"chord_transient_{reuse > 0:d}_"
-        for key, value in {**bench.LOOSE, "transient_path_rtol": 0.0}.items():
-            opts[prefix + key.removeprefix("transient_")] = value
-        solver = TransientSolver(problem, scene.transient, prefix=prefix, reuse=reuse)
-        solver.set_state(start)
-        try:
-            runs[reuse] = solver.solve(), problem.u.x.array.copy()
-        finally:
-            solver.destroy()
-            for key in (*bench.LOOSE, "transient_path_rtol"):
-                opts.delValue(prefix + key.removeprefix("transient_"))
-    (chord, u_chord), (newton, u_newton) = runs[REUSE_START], runs[0.0]
-    comm = problem.domain.comm
-    diff = comm.allreduce(float(np.abs(u_chord - u_newton).max()), op=MPI.MAX)
-    scale = comm.allreduce(float(np.abs(u_newton).max()), op=MPI.MAX)
+    from test_transient import loose_options, narrow_transient_pair
+    chord, newton, diff = narrow_transient_pair(
+        ["transient.final_time=20 us", "transient.speed_schedule="],
+        [(loose_options(path_rtol=0.0), {"reuse": REUSE_START}),
+         (loose_options(path_rtol=0.0), {"reuse": 0.0})])
     print(f"chord: {chord.newton_iterations} Newton its, {chord.reused_jacobians} reused, "
           f"{chord.steps} steps; Newton alone: {newton.newton_iterations}; state difference "
-          f"{diff / scale:.1e}")
+          f"{diff:.1e}")
     assert (chord.steps, chord.rejected_steps) == (newton.steps, newton.rejected_steps)
     assert chord.time_s == pytest.approx(newton.time_s, rel=1e-12)
-    assert diff < 1e-6 * scale
+    assert diff < 1e-6
     assert newton.reused_jacobians == 0 and chord.reused_jacobians > 0
     assert chord.newton_iterations - chord.reused_jacobians < newton.newton_iterations
 
@@ -122,35 +100,15 @@ def test_transient_path_tolerance_leaves_the_states_and_saves_iterations():
     speed ramp from the dry contact, the states with it and without (-<prefix>path_rtol 0)
     agree to a tenth of the TS's relative tolerance (1e-3; measured: 2.2e-5 of max|u|, 0.26 nm
     of w against the TS's 1 nm), with fewer Newton iterations (56 against 178)."""
-    from petsc4py import PETSc
-    from test_transient import benchmark_transient
+    from test_transient import narrow_transient_pair
 
-    from solver.pipeline import dry_state
-    from solver.transient import PATH_RTOL, TransientSolver
-    bench = benchmark_transient()
-    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=0.5 ms",
-                              "transient.dt_initial=10 us", "transient.dt_max=10 us"])
-    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
-    start = dry_state(problem, scene)
-    opts, runs = PETSc.Options(), {}
-    for path_rtol in (PATH_RTOL, 0.0):
-        prefix = f"path_transient_{path_rtol > 0:d}_"
-        opts[prefix + "ts_adapt_type"] = "none"
-        opts[prefix + "path_rtol"] = path_rtol
-        solver = TransientSolver(problem, scene.transient, prefix=prefix)
-        solver.set_state(start)
-        try:
-            runs[path_rtol] = solver.solve(), problem.u.x.array.copy()
-        finally:
-            solver.destroy()
-            for key in ("ts_adapt_type", "path_rtol"):
-                opts.delValue(prefix + key)
-    (path, u_path), (strict, u_strict) = runs[PATH_RTOL], runs[0.0]
-    comm = problem.domain.comm
-    diff = comm.allreduce(float(np.abs(u_path - u_strict).max()), op=MPI.MAX)
-    scale = comm.allreduce(float(np.abs(u_strict).max()), op=MPI.MAX)
+    from solver.transient import PATH_RTOL
+    path, strict, diff = narrow_transient_pair(
+        ["transient.final_time=0.5 ms", "transient.dt_initial=10 us", "transient.dt_max=10 us"],
+        [({"ts_adapt_type": "none", "path_rtol": PATH_RTOL}, {}),
+         ({"ts_adapt_type": "none", "path_rtol": 0.0}, {})])
     print(f"path tolerance: {path.newton_iterations} Newton its, without: "
-          f"{strict.newton_iterations}, {path.steps} steps; state difference {diff / scale:.1e}")
+          f"{strict.newton_iterations}, {path.steps} steps; state difference {diff:.1e}")
     assert path.steps == strict.steps == 50 and path.rejected_steps == strict.rejected_steps == 0
-    assert diff < 1e-4 * scale
+    assert diff < 1e-4
     assert path.newton_iterations < strict.newton_iterations

@@ -32,12 +32,27 @@ def test_jacobian_in_parts_is_the_whole_jacobian(extra):
         problem.retarget(load_scene(None, COARSE + extra))
         solver._J(solver.snes, x, solver.A, solver.A)
     whole = fem.form(ufl.derivative(problem.residual_ufl, problem.u, ufl.TrialFunction(problem.W)))
-    J = fem_petsc.create_matrix(whole)
-    fem_petsc.assemble_matrix(J, whole, problem.bcs)
+    assert _relative_difference(whole, problem.bcs, solver.A) <= 1e-12
+
+
+def _relative_difference(form, bcs, A) -> float:
+    """|J - A| / |J| of ``form`` assembled (with ``bcs``) into its own matrix J."""
+    J = fem_petsc.create_matrix(form)
+    fem_petsc.assemble_matrix(J, form, bcs)
     J.assemble()
     norm = J.norm()
-    J.axpy(-1.0, solver.A)
-    assert J.norm() <= 1e-12 * norm
+    J.axpy(-1.0, A)
+    return J.norm() / norm
+
+
+def whole_transient_jacobian(problem, solver):
+    """The whole transient Jacobian form of ``solver`` (a TransientSolver), rate terms at its
+    shifts: what its two parts must add up to."""
+    du = ufl.TrialFunction(problem.W)
+    residual = problem.transient_residual(solver.u_t, solver.u_tt)
+    return fem.form(ufl.derivative(residual, problem.u, du)
+                    + solver.shift_v * ufl.derivative(residual, solver.u_t, du)
+                    + solver.shift_a * ufl.derivative(residual, solver.u_tt, du))
 
 
 @pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"]], ids=["with air", "dry"])
@@ -52,18 +67,9 @@ def test_transient_jacobian_in_parts_is_the_whole_jacobian(extra):
     solver = TransientSolver(problem, scene.transient, prefix="split_test_")
     x = solver.X
     compat.petsc_vec(problem.u).copy(x)
-    du = ufl.TrialFunction(problem.W)
-    residual = problem.transient_residual(solver.u_t, solver.u_tt)
-    whole = fem.form(ufl.derivative(residual, problem.u, du)
-                     + solver.shift_v * ufl.derivative(residual, solver.u_t, du)
-                     + solver.shift_a * ufl.derivative(residual, solver.u_tt, du))
+    whole = whole_transient_jacobian(problem, solver)
     for stiffer in (1.0, 1.3):
         problem.c["D"].value *= stiffer
         solver._jacobian(solver.ts, 0.0, x, solver.V, solver.V, 1e4, 1e8, solver.A, solver.A)
-        J = fem_petsc.create_matrix(whole)
-        fem_petsc.assemble_matrix(J, whole, problem.bcs)
-        J.assemble()
-        norm = J.norm()
-        J.axpy(-1.0, solver.A)
-        assert J.norm() <= 1e-12 * norm
+        assert _relative_difference(whole, problem.bcs, solver.A) <= 1e-12
     solver.destroy()

@@ -41,13 +41,9 @@ def test_transient_jacobian_fits_with_the_same_values():
     from solver.transient import TransientSolver
     problem = _problem([])
     solver = TransientSolver(problem, problem.scene.transient, prefix="sparsity_test_")
+    from test_jacobian_split import whole_transient_jacobian
     solver.shift_v.value, solver.shift_a.value = 1e4, 1e8
-    du = ufl.TrialFunction(problem.W)
-    residual = problem.transient_residual(solver.u_t, solver.u_tt)
-    whole = fem.form(ufl.derivative(residual, problem.u, du)
-                     + solver.shift_v * ufl.derivative(residual, solver.u_t, du)
-                     + solver.shift_a * ufl.derivative(residual, solver.u_tt, du))
-    assert _difference(problem, whole, smaller=True) <= 1e-14
+    assert _difference(problem, whole_transient_jacobian(problem, solver), smaller=True) <= 1e-14
     solver.destroy()
 
 

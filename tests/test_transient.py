@@ -256,6 +256,42 @@ def test_benchmark_transient_prints_both_solves(tmp_path, capsys):
     assert not PETSc.Options().hasName("transient_ts_rtol")
 
 
+def narrow_transient_pair(extra, variants):
+    """The narrow scene (benchmark_transient's SMALL and TRANSIENT, plus ``extra``) from its dry
+    contact at rest, run once for each of the two ``variants`` on the same problem: each a pair
+    (PETSc options under its own prefix, TransientSolver keyword arguments). Returns the two
+    TransientInfos and max|u_1 - u_2| / max|u_2| over the ranks."""
+    from solver.pipeline import dry_state
+    bench = benchmark_transient()
+    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, *extra])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    start = dry_state(problem, scene)
+    opts, infos, states = PETSc.Options(), [], []
+    for k, (options, kwargs) in enumerate(variants):
+        prefix = f"pair_{k}_"
+        for key, value in options.items():
+            opts[prefix + key] = value
+        solver = TransientSolver(problem, scene.transient, prefix=prefix, **kwargs)
+        solver.set_state(start)
+        try:
+            infos.append(solver.solve())
+            states.append(problem.u.x.array.copy())
+        finally:
+            solver.destroy()
+            for key in options:
+                opts.delValue(prefix + key)
+    comm = problem.domain.comm
+    diff = comm.allreduce(float(np.abs(states[0] - states[1]).max()), op=MPI.MAX)
+    scale = comm.allreduce(float(np.abs(states[1]).max()), op=MPI.MAX)
+    return infos[0], infos[1], diff / scale
+
+
+def loose_options(**more) -> dict:
+    """benchmark_transient's LOOSE step tolerances as options under a solver's own prefix."""
+    return {**{k.removeprefix("transient_"): v for k, v in benchmark_transient().LOOSE.items()},
+            **more}
+
+
 def test_predictor_saves_newton_iterations_to_the_same_state():
     """The narrow scene's first 20 us from the dry contact at rest at full speed from t = 0
     (the benchmark's loose step tolerances; under its ramp Newton takes 2 iterations a step
@@ -263,32 +299,14 @@ def test_predictor_saves_newton_iterations_to_the_same_state():
     lowers the residual (the default) and from X0 alone (-transient_predictor 0), Newton to
     snes_rtol alone (path_rtol 0): the same steps to the same state (to the Newton
     tolerance), the prediction taken at most steps, fewer Newton iterations."""
-    from solver.pipeline import dry_state
-    bench = benchmark_transient()
-    scene = load_scene(None, [*bench.SMALL, *bench.TRANSIENT, "transient.final_time=20 us",
-                              "transient.speed_schedule="])
-    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
-    comm = problem.domain.comm
-    start = dry_state(problem, scene)
-    opts = PETSc.Options()
-    runs = {}
-    for predict in (True, False):
-        prefix = f"predictor_{predict:d}_"
-        for key, value in bench.LOOSE.items():
-            opts[prefix + key.removeprefix("transient_")] = value
-        opts[prefix + "predictor"] = predict
-        opts[prefix + "path_rtol"] = 0.0
-        solver = TransientSolver(problem, scene.transient, prefix=prefix)
-        solver.set_state(start)
-        runs[predict] = solver.solve(), problem.u.x.array.copy()
-    (on, u_on), (off, u_off) = runs[True], runs[False]
-    diff = comm.allreduce(float(np.abs(u_on - u_off).max()), op=MPI.MAX)
-    scale = comm.allreduce(float(np.abs(u_off).max()), op=MPI.MAX)
+    on, off, diff = narrow_transient_pair(
+        ["transient.final_time=20 us", "transient.speed_schedule="],
+        [(loose_options(predictor=True, path_rtol=0.0), {}),
+         (loose_options(predictor=False, path_rtol=0.0), {})])
     print(f"predictor: {on.newton_iterations} Newton its ({on.predicted_starts} predicted starts "
-          f"in {on.steps} steps), without: {off.newton_iterations}; state difference "
-          f"{diff / scale:.1e}")
+          f"in {on.steps} steps), without: {off.newton_iterations}; state difference {diff:.1e}")
     assert (on.steps, on.rejected_steps) == (off.steps, off.rejected_steps)
     assert on.time_s == pytest.approx(off.time_s, rel=1e-12)
-    assert diff < 1e-6 * scale
+    assert diff < 1e-6
     assert off.predicted_starts == 0 and on.predicted_starts > on.steps // 2
     assert on.newton_iterations < off.newton_iterations
