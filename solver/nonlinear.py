@@ -148,12 +148,38 @@ _HELD_DEFAULTS: dict[str, list] = {}
 
 
 def hold_default_options(prefix: str, defaults: dict) -> None:
-    """set_default_options for one more live solver under ``prefix`` (none if one lives)."""
+    """set_default_options for one more live solver under ``prefix`` (none if one lives).
+
+    The options database holds one value a name, so solvers that live at the same time under
+    one prefix must ask for the same defaults: a second one that asks for others (another rtol,
+    another kind) is a ValueError naming the option, not a solver that quietly reads the first
+    one's. The user's own options are not compared: they are what every solver there reads."""
     held = _HELD_DEFAULTS.get(prefix)
     if held is None:
         _HELD_DEFAULTS[prefix] = [set_default_options(prefix, defaults), 1]
-    else:
-        held[1] += 1
+        return
+    opts = PETSc.Options()
+    for key, value in defaults.items():
+        mine = key in held[0]
+        if (mine and opts.getString(prefix + key) != _option_text(value)) or \
+                (not mine and not opts.hasName(prefix + key)):
+            theirs = opts.getString(prefix + key) if mine else "(not set)"
+            raise ValueError(f"-{prefix}{key}: a solver under the prefix {prefix!r} asks for "
+                             f"{_option_text(value)!r} while another one there, still live, "
+                             f"put {theirs!r}; give it its own prefix or destroy() the other "
+                             f"first")
+    for key in held[0]:
+        if key not in defaults:
+            raise ValueError(f"-{prefix}{key}: a solver under the prefix {prefix!r} has no "
+                             f"default for it while another one there, still live, put "
+                             f"{opts.getString(prefix + key)!r}; give it its own prefix or "
+                             f"destroy() the other first")
+    held[1] += 1
+
+
+def _option_text(value) -> str:
+    """``value`` as PETSc's options database stores it (petsc4py's conversion)."""
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
 
 
 def release_default_options(prefix: str) -> None:

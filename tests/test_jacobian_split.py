@@ -25,14 +25,18 @@ def test_jacobian_in_parts_is_the_whole_jacobian(extra):
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
     solver = SteadySolver(problem)
-    x = solver.x
-    compat.petsc_vec(problem.u).copy(x)
-    solver._J(solver.snes, x, solver.A, solver.A)
-    if retarget:
-        problem.retarget(load_scene(None, COARSE + extra))
+    try:
+        x = solver.x
+        compat.petsc_vec(problem.u).copy(x)
         solver._J(solver.snes, x, solver.A, solver.A)
-    whole = fem.form(ufl.derivative(problem.residual_ufl, problem.u, ufl.TrialFunction(problem.W)))
-    assert _relative_difference(whole, problem.bcs, solver.A) <= 1e-12
+        if retarget:
+            problem.retarget(load_scene(None, COARSE + extra))
+            solver._J(solver.snes, x, solver.A, solver.A)
+        whole = fem.form(ufl.derivative(problem.residual_ufl, problem.u,
+                                        ufl.TrialFunction(problem.W)))
+        assert _relative_difference(whole, problem.bcs, solver.A) <= 1e-12
+    finally:
+        solver.destroy()
 
 
 def _relative_difference(form, bcs, A) -> float:

@@ -2,6 +2,8 @@
 it lives, taken out with the last solver under that prefix, the user's own options kept."""
 from pathlib import Path
 
+import pytest
+
 from coarse import COARSE
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -41,3 +43,23 @@ def test_defaults_go_with_the_last_solver_and_the_users_options_stay():
         third.destroy()  # twice is harmless
     finally:
         opts.delValue(prefix + "snes_max_it")
+
+
+@pytest.mark.parametrize("second", [dict(rtol=1e-5), dict(rtol=1e-7, symmetric=True),
+                                    dict(rtol=1e-7, max_it=20)],
+                         ids=["other rtol", "other kind", "other max_it"])
+def test_a_live_solver_under_the_same_prefix_with_other_defaults_is_refused(second):
+    """Two live solvers under one prefix share the options database's one value a name: one that
+    asks for other defaults than the live one put is refused with the option named, and the
+    live one's defaults stay as they were."""
+    prefix, opts = "optionsclash_", PETSc.Options()
+    problem = _problem()
+    first = SteadySolver(problem, rtol=1e-7, prefix=prefix)
+    try:
+        with pytest.raises(ValueError, match=rf"-{prefix}(snes_rtol|reduced_pc_type|snes_max_it)"):
+            SteadySolver(problem, prefix=prefix, **second)
+        assert opts.getReal(prefix + "snes_rtol") == 1e-7
+        assert opts.getString(prefix + "reduced_pc_type") == "lu"
+    finally:
+        first.destroy()
+    assert not opts.hasName(prefix + "snes_rtol")  # the refused one held nothing

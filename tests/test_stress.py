@@ -217,9 +217,12 @@ def test_stall_test_stops_a_creeping_newton_step(stall):
         for key in ("snes_linesearch_type", "snes_linesearch_damping"):
             opts.delValue(prefix + key)
     message = "stalled" if stall else "DIVERGED_MAX_IT"
-    with pytest.raises(SolverError, match=message):
-        solver.solve("a creeping step", stall=stall)
-    assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
+    try:
+        with pytest.raises(SolverError, match=message):
+            solver.solve("a creeping step", stall=stall)
+        assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
+    finally:
+        solver.destroy()
 
 
 def test_a_solve_that_starts_converged_on_its_path_takes_no_newton_step():
