@@ -43,7 +43,11 @@ def worker(scene_path, overrides, factor, out):
     scene = load_scene(scene_path, overrides + sizes)
     result = solve_steady(scene, comm)
     s = summary(result)
-    floor = _floor(SteadySolver(result.problem, rtol=scene.numerics.rtol), comm)
+    solver = SteadySolver(result.problem, rtol=scene.numerics.rtol)
+    try:
+        floor = _floor(solver, comm)
+    finally:
+        solver.destroy()
     if comm.rank == 0:
         row = {"factor": factor, "ranks": comm.size, "cells": s["mesh"]["cells"],
                "dofs": s["mesh"]["dofs"]["w"] + s["mesh"]["dofs"]["p"],

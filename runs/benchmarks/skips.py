@@ -42,7 +42,11 @@ def dry(domain, scene, air: bool) -> dict:
     build = time.perf_counter() - start
     problem.initial_guess()
     problem.set_speed(0.0)
-    info = SteadySolver(problem, rtol=scene.numerics.rtol).solve("dry contact at rest")
+    solver = SteadySolver(problem, rtol=scene.numerics.rtol)
+    try:
+        info = solver.solve("dry contact at rest")
+    finally:
+        solver.destroy()
     data = metrics.owned_data(problem)
     t = domain.tags
     chi = metrics.wrap_weight(data.x, t.wrap_start, t.wrap_end)
