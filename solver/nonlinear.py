@@ -159,21 +159,16 @@ def hold_default_options(prefix: str, defaults: dict) -> None:
         _HELD_DEFAULTS[prefix] = [set_default_options(prefix, defaults), 1]
         return
     opts = PETSc.Options()
-    for key, value in defaults.items():
-        mine = key in held[0]
-        if (mine and opts.getString(prefix + key) != _option_text(value)) or \
-                (not mine and not opts.hasName(prefix + key)):
-            theirs = opts.getString(prefix + key) if mine else "(not set)"
+    # a list, not a set: every rank names the same option first
+    for key in [*defaults, *(k for k in held[0] if k not in defaults)]:
+        if key not in held[0] and opts.hasName(prefix + key):
+            continue  # the user's own option: every solver under the prefix reads it
+        wanted = _option_text(defaults[key]) if key in defaults else "(no default)"
+        theirs = opts.getString(prefix + key) if key in held[0] else "(not set)"
+        if wanted != theirs:
             raise ValueError(f"-{prefix}{key}: a solver under the prefix {prefix!r} asks for "
-                             f"{_option_text(value)!r} while another one there, still live, "
-                             f"put {theirs!r}; give it its own prefix or destroy() the other "
-                             f"first")
-    for key in held[0]:
-        if key not in defaults:
-            raise ValueError(f"-{prefix}{key}: a solver under the prefix {prefix!r} has no "
-                             f"default for it while another one there, still live, put "
-                             f"{opts.getString(prefix + key)!r}; give it its own prefix or "
-                             f"destroy() the other first")
+                             f"{wanted!r} while another one there, still live, put {theirs!r}; "
+                             f"give it its own prefix or destroy() the other first")
     held[1] += 1
 
 
