@@ -139,11 +139,11 @@ def set_default_options(prefix: str, defaults: dict) -> list[str]:
     return put
 
 
-# The defaults that a prefix's live SteadySolvers put into the options database, and how many
-# of them live: the last one's destroy() takes those defaults out again (the user's own options
-# stay). So the database does not fill with every prefix a process makes (PETSc 3.18 holds 512
-# options; the test suite reached that), and a later solver under the same prefix gets its own
-# defaults (its rtol) instead of the last one's.
+# The defaults that a prefix's live solvers (SteadySolver, TransientSolver) put into the options
+# database, and how many of them live: the last one's destroy() takes those defaults out again
+# (the user's own options stay). So the database does not fill with every prefix a process makes
+# (PETSc 3.18 holds 512 options; the test suite reached that), and a later solver under the same
+# prefix gets its own defaults (its rtol, its step bounds) instead of the last one's.
 _HELD_DEFAULTS: dict[str, list] = {}
 
 

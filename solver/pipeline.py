@@ -72,18 +72,22 @@ def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
     problem = TapeProblem(domain, scene)
     settings = scene.transient
     output = TransientOutput(problem, settings, out_dir, _flying_point(domain))
+    start_state = dry_state(problem, scene) if settings.initial_state == "dry" else None
     solver = TransientSolver(problem, settings, observer=output)
-    if settings.initial_state == "rest":
-        solver.set_state()
-    elif settings.initial_state == "dry":
-        solver.set_state(dry_state(problem, scene))
-    else:
-        solver.set_state(*load_checkpoint(Path(settings.initial_state), problem))
-    output.start(solver.t0)
     try:
-        info = solver.solve()
+        if settings.initial_state == "rest":
+            solver.set_state()
+        elif start_state is not None:
+            solver.set_state(start_state)
+        else:
+            solver.set_state(*load_checkpoint(Path(settings.initial_state), problem))
+        output.start(solver.t0)
+        try:
+            info = solver.solve()
+        finally:
+            output.close(solver)
     finally:
-        output.close(solver)
+        solver.destroy()  # its TS and matrices, and its defaults under transient_
     data = metrics.owned_data(problem)
     solve_info = SolveInfo(True, info.reason, info.reason_name, info.newton_iterations,
                            info.linear_iterations, info.wall_time_s)

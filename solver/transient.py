@@ -49,8 +49,8 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, lift, reason_name,
-                              set_default_options)
+from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, hold_default_options,
+                              lift, reason_name, release_default_options)
 from solver.problem import jacobian_parts
 from solver.scene import Transient
 from solver.sparsity import jacobian_matrix
@@ -140,6 +140,11 @@ class TransientSolver:
         self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
         self.predict = opts.getBool(prefix + "predictor", True)
         self.path_rtol = opts.getReal(prefix + "path_rtol", PATH_RTOL)
+        # held before any PETSc object is made: refused if a live solver under the prefix asks
+        # for other step bounds (the database holds one value a name, solver.nonlinear)
+        hold_default_options(prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=settings.dt_min,
+                                          ts_adapt_dt_max=settings.dt_max))
+        self._released = False
         self._scale, self._start_norm = 0.0, 0.0  # the path's scale; this solve's first norm
         self.predictions = [0, 0]  # Newton starts from the prediction / from TS's own guess
         W, mesh = problem.W, problem.domain.mesh
@@ -167,8 +172,6 @@ class TransientSolver:
 
     def _make_ts(self, comm) -> PETSc.TS:
         s = self.settings
-        self._defaults = set_default_options(self.prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=s.dt_min,
-                                                               ts_adapt_dt_max=s.dt_max))
         ts = PETSc.TS().create(comm)
         ts.setOptionsPrefix(self.prefix)
         ts.setI2Function(self._residual, self.b)
@@ -341,15 +344,14 @@ class TransientSolver:
 
     def destroy(self) -> None:
         """Free the PETSc objects now (the TS holds this solver's callbacks, a reference cycle)
-        and take the defaults it put under its prefix out of the options database (the user's
-        own options stay)."""
+        and, with the last solver under its prefix, the defaults it put into the options
+        database (the user's own options stay; solver.nonlinear.hold_default_options)."""
         for obj in (self.ts, self.A, self.B, self.b, self.X, self.V, self._offset, self._guess,
                     self._guess_f):
             obj.destroy()
-        opts = PETSc.Options()
-        for key in self._defaults:
-            opts.delValue(self.prefix + key)
-        self._defaults = []
+        if not self._released:
+            self._released = True
+            release_default_options(self.prefix)
 
     # -- run ------------------------------------------------------------------------------
     def solve(self) -> TransientInfo:

@@ -18,7 +18,8 @@ def pytest_configure(config):
 
 @pytest.fixture(autouse=True)
 def _solvers_destroyed():
-    """Fail a test that leaves a SteadySolver live (its prefix's defaults still held)."""
+    """Fail a test that leaves a SteadySolver or TransientSolver live (its prefix's defaults
+    still held)."""
     from solver import nonlinear
 
     def live():
@@ -27,5 +28,5 @@ def _solvers_destroyed():
     yield
     after = live()
     if after != before:
-        pytest.fail(f"the test left SteadySolvers live (prefix: count) {before} -> {after}: "
+        pytest.fail(f"the test left solvers live (prefix: count) {before} -> {after}: "
                     f"destroy() them")

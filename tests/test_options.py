@@ -63,3 +63,32 @@ def test_a_live_solver_under_the_same_prefix_with_other_defaults_is_refused(seco
     finally:
         first.destroy()
     assert not opts.hasName(prefix + "snes_rtol")  # the refused one held nothing
+
+
+def test_transient_solvers_hold_their_step_bounds_the_same_way():
+    """TransientSolver puts its TS defaults (the scene's step bounds among them) through the
+    same rule: a second live one under the prefix with another dt_max is refused, and once the
+    first is destroyed, a new one reads its own dt_max, not the first one's (before, a second
+    transient run in one process read the first run's bounds: solve_transient never destroyed
+    its solver)."""
+    import dataclasses
+
+    from solver.transient import TransientSolver
+    prefix, opts = "optionstransient_", PETSc.Options()
+    problem = _problem()
+    settings = problem.scene.transient
+    other = dataclasses.replace(settings, dt_max=settings.dt_max / 2)
+    first = TransientSolver(problem, settings, prefix=prefix)
+    try:
+        with pytest.raises(ValueError, match=rf"-{prefix}ts_adapt_dt_max"):
+            TransientSolver(problem, other, prefix=prefix)
+        assert opts.getReal(prefix + "ts_adapt_dt_max") == settings.dt_max
+    finally:
+        first.destroy()
+    assert not opts.hasName(prefix + "ts_adapt_dt_max")
+    second = TransientSolver(problem, other, prefix=prefix)
+    try:
+        assert opts.getReal(prefix + "ts_adapt_dt_max") == other.dt_max  # what its TS read
+    finally:
+        second.destroy()
+    assert not opts.hasName(prefix + "ts_type")

@@ -1,9 +1,11 @@
 """Transient runs (solver/transient.py): structural dynamics against the moving-span closed form,
 the temporal order of the generalized-alpha method, checkpoint/restart, and the pipeline."""
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from dolfinx import fem
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -87,8 +89,13 @@ def run_span(span, steps_per_period, periods, prefix, observer=None, start=None,
         solver.set_state(np.sin(np.pi * x / scene.tape.length))
     else:
         solver.set_state(*start)
-    solver.solve()
-    return solver
+    try:
+        solver.solve()
+        return SimpleNamespace(t=solver.ts.getTime(), dt=solver.ts.getTimeStep(),
+                               u_t=solver.u_t.x.array.copy())
+    finally:
+        solver.destroy()
+        PETSc.Options().delValue(prefix + "ts_adapt_type")
 
 
 def test_free_vibration_matches_moving_span_frequency(span):
@@ -149,12 +156,14 @@ def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
     final = problem.u.x.array.copy()
     first = run_span(span, 160, 0.5, "rs_first_")
     path = comm.bcast(str(tmp_path / "checkpoint.npz") if comm.rank == 0 else None, root=0)
-    save_checkpoint(path, problem, first.u_t, first.ts.getTime(), first.ts.getTimeStep())
+    u_t = fem.Function(problem.W)
+    u_t.x.array[:] = first.u_t
+    save_checkpoint(path, problem, u_t, first.t, first.dt)
     u, u_t, t0, dt = load_checkpoint(path, problem)
-    assert t0 == pytest.approx(first.ts.getTime(), rel=1e-14)
-    assert np.array_equal(u, problem.u.x.array) and np.array_equal(u_t, first.u_t.x.array)
-    solver = run_span(span, 160, 1.0, "rs_second_", start=(u, u_t, t0, dt))
-    assert solver.ts.getTime() == pytest.approx(whole.ts.getTime(), rel=1e-12)
+    assert t0 == pytest.approx(first.t, rel=1e-14)
+    assert np.array_equal(u, problem.u.x.array) and np.array_equal(u_t, first.u_t)
+    second = run_span(span, 160, 1.0, "rs_second_", start=(u, u_t, t0, dt))
+    assert second.t == pytest.approx(whole.t, rel=1e-12)
     diff = comm.allreduce(float(np.abs(problem.u.x.array - final).max()), op=MPI.MAX)
     scale = comm.allreduce(float(np.abs(final).max()), op=MPI.MAX)
     print(f"restart vs uninterrupted: max difference {diff / scale:.2e} of max |w|")
