@@ -50,7 +50,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import split_petsc
+from run_full_width import petsc_options, split_petsc
 
 HERE = Path(__file__).resolve().parent
 GEOMETRIES = ("50_50", "50_450", "600_50")
@@ -325,9 +325,8 @@ def _cells(cell, full) -> list[str]:
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    petsc_options(petsc_args)
     from mpi4py import MPI
-    from petsc4py import PETSc
-    PETSc.Options().insertString(" ".join(petsc_args))
     from solver.scene import SceneError
 
     comm, begin = MPI.COMM_WORLD, time.perf_counter()

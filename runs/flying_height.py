@@ -39,7 +39,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import split_petsc, sweep_parser
+from run_full_width import petsc_options, split_petsc, sweep_parser
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_flying_height.toml"
@@ -67,9 +67,8 @@ def grid_cases(args, land_width: float, groove_width: float) -> list:
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    petsc_options(petsc_args)
     from mpi4py import MPI
-    from petsc4py import PETSc
-    PETSc.Options().insertString(" ".join(petsc_args))
     from solver.scene import SceneError
     from solver import sweep as sw
 

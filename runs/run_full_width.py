@@ -38,6 +38,20 @@ def split_petsc(argv: list[str]) -> tuple[list[str], list[str]]:
     return own, petsc
 
 
+def petsc_options(petsc_args: list[str]) -> None:
+    """Hand the command line's PETSc options to PETSc. Before PETSc has started, as the
+    arguments of its initialisation, so that the options it reads only there work too
+    (``-log_view``, ``-log_view :FILE``, ``-info``, ``-malloc_debug``; put into the options
+    database afterwards, ``-log_view :FILE`` left an empty file). Where PETSc runs already (a
+    script's main() called from a process that imported it), into its options database."""
+    import petsc4py
+    if "petsc4py.PETSc" not in sys.modules:
+        petsc4py.init([sys.argv[0], *petsc_args])
+        return
+    from petsc4py import PETSc
+    PETSc.Options().insertString(" ".join(petsc_args))
+
+
 def comma_numbers(text: str) -> list[float]:
     """argparse type of the sweep scripts' grid lists: comma-separated positive numbers."""
     try:
@@ -82,9 +96,8 @@ def parse_args(argv):
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    petsc_options(petsc_args)
     from mpi4py import MPI
-    from petsc4py import PETSc
-    PETSc.Options().insertString(" ".join(petsc_args))
 
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary

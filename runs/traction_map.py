@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import split_petsc, sweep_parser
+from run_full_width import petsc_options, split_petsc, sweep_parser
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
@@ -70,9 +70,8 @@ def rice_gans_inputs(args):
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    petsc_options(petsc_args)
     from mpi4py import MPI
-    from petsc4py import PETSc
-    PETSc.Options().insertString(" ".join(petsc_args))
     from solver.scene import SceneError
     from solver import sweep as sw
 

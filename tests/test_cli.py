@@ -4,6 +4,7 @@ These tests start their own MPI jobs, so they are skipped inside an MPI-launched
 """
 import json
 import os
+import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -125,6 +126,20 @@ def test_failed_solve_writes_no_results(tmp_path):
     assert "DIVERGED" in proc.stderr and "dry_snes_monitor" in proc.stderr
     assert not (tmp_path / "summary.json").exists()
     assert not (tmp_path / "fields.xdmf").exists()
+
+
+def test_petsc_options_read_at_initialisation_work_from_the_command_line(tmp_path):
+    """-log_view :FILE (an option PETSc reads only when it starts) writes its log on 2 ranks,
+    beside an ordinary prefixed option; put into the options database after PETSc had started,
+    it left an empty file."""
+    log = tmp_path / "log.txt"
+    proc = run([*COARSE, "--out", str(tmp_path / "out"), "--set", "output.fields=false",
+                "-log_view", f":{log}", "-dry_snes_monitor"], ranks=2)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "SNES Function norm" in proc.stdout
+    text = log.read_text()
+    assert "SNESSolve" in text
+    assert re.search(r"with 2 (MPI )?process", text)  # PETSc 3.18: processors, 3.22: MPI processes
 
 
 @pytest.mark.slow

@@ -52,13 +52,14 @@ def _rel(a: float, b: float) -> str:
 
 def main(argv: list[str]) -> int:
     args, petsc_args = parse_args(argv)
+    from run_full_width import petsc_options
+    petsc_options(petsc_args)
     from mpi4py import MPI
     from petsc4py import PETSc
     opts = PETSc.Options()
     loose = [k for k in LOOSE if not any(a.lstrip("-") == k for a in petsc_args)]
     for key in loose:
         opts[key] = LOOSE[key]
-    opts.insertString(" ".join(petsc_args))
     try:
         return _run(args, MPI.COMM_WORLD)
     finally:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 RUNS = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(RUNS))
-from run_full_width import split_petsc  # noqa: E402
+from run_full_width import petsc_options, split_petsc  # noqa: E402
 
 SINGLE_LAND = RUNS / "ch4_single_land_50_450.toml"
 BASE = ("roller.land_width=300 um", "roller.groove_width=500 um", "operation.tape_speed=6 m/s",
@@ -217,9 +217,8 @@ def select(args) -> list[Case]:
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
+    petsc_options(petsc_args)
     from mpi4py import MPI
-    from petsc4py import PETSc
-    PETSc.Options().insertString(" ".join(petsc_args))
     comm = MPI.COMM_WORLD
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     cases = select(args)
