@@ -327,11 +327,13 @@ def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    from solver.petsc_check import check_solver_options
     from solver.scene import SceneError
 
     comm, begin = MPI.COMM_WORLD, time.perf_counter()
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
+        check_solver_options(comm)
         for g in args.geometries:
             for d in args.domains:
                 for v in args.speeds:

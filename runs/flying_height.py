@@ -71,10 +71,12 @@ def main(argv=None) -> int:
     from mpi4py import MPI
     from solver.scene import SceneError
     from solver import sweep as sw
+    from solver.petsc_check import check_solver_options
 
     world, start = MPI.COMM_WORLD, time.perf_counter()
     say = print if world.rank == 0 else (lambda *a, **k: None)
     try:
+        check_solver_options(world)
         sweep = sw.load_sweep(args.scene, args.overrides, [], world.size, args.group_size)
         cases = grid_cases(args, sweep.base.roller.land_width, sweep.base.roller.groove_width)
         for case in cases:

@@ -101,6 +101,7 @@ def main(argv=None) -> int:
 
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary
+    from solver.petsc_check import check_solver_options
     from solver.pipeline import flying_point, solve_steady, solve_transient, summary
     from solver.scene import SceneError, load_scene
 
@@ -109,6 +110,7 @@ def main(argv=None) -> int:
     try:
         scene = load_scene(args.scene, args.overrides)
         check_supported(scene)
+        check_solver_options(comm)
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2

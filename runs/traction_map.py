@@ -74,11 +74,13 @@ def main(argv=None) -> int:
     from mpi4py import MPI
     from solver.scene import SceneError
     from solver import sweep as sw
+    from solver.petsc_check import check_solver_options
 
     world, start = MPI.COMM_WORLD, time.perf_counter()
     say = print if world.rank == 0 else (lambda *a, **k: None)
     cases = grid_cases(args)
     try:
+        check_solver_options(world)
         sweep = sw.load_sweep(args.scene, args.overrides, cases, world.size, args.group_size)
         inputs = rice_gans_inputs(args)
         for case in cases:  # a bad --rg-* value fails here, before any solve

@@ -118,6 +118,17 @@ def test_bad_input_exits_nonzero_with_named_parameter(args, words, tmp_path):
     assert not (tmp_path / "summary.json").exists()
 
 
+@pytest.mark.parametrize("option", [["-steady_ksp_type", "gmress"], ["-dry_snes_max_it", "ten"]])
+def test_bad_petsc_option_exits_2_naming_it(option, tmp_path):
+    """A PETSc option PETSc refuses is bad input: exit 2 before any solve, the option named,
+    no results (it was a PETSc error and an MPI abort, status 4, from inside the solve)."""
+    proc = run([*COARSE, "--out", str(tmp_path), *option], ranks=2)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    assert f"{option[0]} {option[1]}" in proc.stderr and "PETSc refused" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "summary.json").exists()
+
+
 def test_failed_solve_writes_no_results(tmp_path):
     (tmp_path / "summary.json").write_text('{"converged": true}')  # a stale result
     # a scene at rest is the dry contact alone, whose solver has the prefix dry_

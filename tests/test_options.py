@@ -92,3 +92,30 @@ def test_transient_solvers_hold_their_step_bounds_the_same_way():
     finally:
         second.destroy()
     assert not opts.hasName(prefix + "ts_type")
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("steady_ksp_type", "gmress", ["-steady_", "-steady_ksp_type gmress", "unknown type", "gmress"]),
+    ("dry_snes_rtol", "1e-8x", ["-dry_", "not a number", "1e-8x"]),
+    ("steady_reduced_pc_type", "lux", ["-steady_reduced_pc_type lux", "unknown type"]),
+    ("transient_ts_type", "alpha3", ["-transient_", "unknown type", "alpha3"]),
+    ("transient_path_rtol", "small", ["-transient_path_rtol small", "not a number"]),
+])
+def test_bad_petsc_options_are_refused_before_any_solve(option, value, words):
+    """solver.petsc_check: an unknown type or a malformed number under a solver's prefix is a
+    ValueError naming the prefix, the option and PETSc's words, on every rank alike; the
+    options that PETSc knows pass, and nothing is left held."""
+    from solver.petsc_check import check_solver_options
+    opts = PETSc.Options()
+    opts["steady_snes_monitor"] = ""  # a good one beside it
+    try:
+        check_solver_options(MPI.COMM_WORLD)
+        opts[option] = value
+        with pytest.raises(ValueError) as err:
+            check_solver_options(MPI.COMM_WORLD)
+        for word in words:
+            assert word in str(err.value)
+    finally:
+        opts.delValue(option)
+        opts.delValue("steady_snes_monitor")
+    check_solver_options(MPI.COMM_WORLD)

@@ -219,8 +219,14 @@ def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    from solver.petsc_check import check_solver_options
     comm = MPI.COMM_WORLD
     say = print if comm.rank == 0 else (lambda *a, **k: None)
+    try:
+        check_solver_options(comm)
+    except ValueError as err:
+        say(f"error: {err}", file=sys.stderr)
+        return 2
     cases = select(args)
     say(f"stress test: {len(cases)} cases on {comm.size} rank(s); base: {SINGLE_LAND.name} + "
         + ", ".join(BASE))
