@@ -6,6 +6,7 @@ Defaults live in one dict per solver kind; anything given on the command line un
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -190,6 +191,19 @@ def release_default_options(prefix: str) -> None:
         del _HELD_DEFAULTS[prefix]
 
 
+@contextmanager
+def holding_default_options(prefix: str, defaults: dict):
+    """hold_default_options for a solver's constructor, the block being the rest of it: if the
+    block raises (a form that fails to compile, a matrix that cannot be made), the hold is given
+    back, so that a solver that never came to be does not keep its defaults in the database."""
+    hold_default_options(prefix, defaults)
+    try:
+        yield
+    except BaseException:
+        release_default_options(prefix)
+        raise
+
+
 def lift(b, jacobians, bcs, x, work) -> None:
     """Newton's lifting of the Dirichlet values into the residual ``b``: b += J (g - x) over the
     Dirichlet columns, for each Jacobian form in ``jacobians``. It is zero, and skipped, when
@@ -218,36 +232,36 @@ class SteadySolver:
         self.problem, self.prefix = problem, prefix
         comm = problem.domain.comm
         kind = VI_DEFAULTS if vi else DRY_DEFAULTS if symmetric else NEWTON_DEFAULTS
-        hold_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it))
+        with holding_default_options(prefix, dict(kind, snes_rtol=rtol, snes_max_it=max_it)):
+            self.b = fem_petsc.create_vector(problem.residual)
+            self.B = jacobian_matrix(problem)  # the couplings the Jacobian can fill (sparsity)
+            self._bending_key = None
+            self.A = self._bending_matrix().duplicate()  # the same structure, for the sum
+            if symmetric:
+                for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
+                    self.A.setOption(option, True)
+            self.x = self.b.duplicate()
+            self._offset = self.b.duplicate()
+            self._state = self.b.duplicate()  # the problem's state, for residual_norm
+            snes = PETSc.SNES().create(comm)
+            snes.setOptionsPrefix(prefix)
+            snes.setFunction(self._F, self.b)
+            snes.setJacobian(self._J, self.A)
+            if vi:
+                snes.setType("vinewtonrsls")
+                snes.setVariableBounds(*problem.bounds(self.x))
+            snes.setFromOptions()
+            self.snes = snes
+            self._history: list[float] = []
+            self._stall = False
+            self._scale = 0.0  # the largest initial residual norm of the converged solves so far
+            self._reuse = 0.0 if vi else reuse
+            self._chord = False  # the last step reused a factorisation
+            self.reused = 0  # steps of the current (or last) solve that reused a factorisation
+            self._path_rtol = snes.getTolerances()[0]  # numerics.rtol, or -<prefix>snes_rtol
+            if not vi:
+                snes.setConvergenceTest(self._converged)
         self._released = False
-        self.b = fem_petsc.create_vector(problem.residual)
-        self.B = jacobian_matrix(problem)  # the couplings the Jacobian can fill (solver.sparsity)
-        self._bending_key = None
-        self.A = self._bending_matrix().duplicate()  # the same structure, for the sum
-        if symmetric:
-            for option in (PETSc.Mat.Option.SYMMETRIC, PETSc.Mat.Option.SYMMETRY_ETERNAL):
-                self.A.setOption(option, True)
-        self.x = self.b.duplicate()
-        self._offset = self.b.duplicate()
-        self._state = self.b.duplicate()  # the problem's state, for residual_norm
-        snes = PETSc.SNES().create(comm)
-        snes.setOptionsPrefix(prefix)
-        snes.setFunction(self._F, self.b)
-        snes.setJacobian(self._J, self.A)
-        if vi:
-            snes.setType("vinewtonrsls")
-            snes.setVariableBounds(*problem.bounds(self.x))
-        snes.setFromOptions()
-        self.snes = snes
-        self._history: list[float] = []
-        self._stall = False
-        self._scale = 0.0  # the largest initial residual norm of the converged solves so far
-        self._reuse = 0.0 if vi else reuse
-        self._chord = False  # the last step reused a factorisation
-        self.reused = 0  # steps of the current (or last) solve that reused a factorisation
-        self._path_rtol = snes.getTolerances()[0]  # numerics.rtol, or -<prefix>snes_rtol
-        if not vi:
-            snes.setConvergenceTest(self._converged)
 
     def _update(self, x):
         u = compat.petsc_vec(self.problem.u)

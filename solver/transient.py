@@ -49,7 +49,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
-from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, hold_default_options,
+from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, holding_default_options,
                               lift, reason_name, release_default_options)
 from solver.problem import jacobian_parts
 from solver.scene import Transient
@@ -141,34 +141,36 @@ class TransientSolver:
         self.predict = opts.getBool(prefix + "predictor", True)
         self.path_rtol = opts.getReal(prefix + "path_rtol", PATH_RTOL)
         # held before any PETSc object is made: refused if a live solver under the prefix asks
-        # for other step bounds (the database holds one value a name, solver.nonlinear)
-        hold_default_options(prefix, dict(TS_DEFAULTS, ts_adapt_dt_min=settings.dt_min,
-                                          ts_adapt_dt_max=settings.dt_max))
+        # for other step bounds (the database holds one value a name, solver.nonlinear), and
+        # given back if the rest of the constructor fails
+        defaults = dict(TS_DEFAULTS, ts_adapt_dt_min=settings.dt_min,
+                        ts_adapt_dt_max=settings.dt_max)
+        with holding_default_options(prefix, defaults):
+            self._scale, self._start_norm = 0.0, 0.0  # the path's scale; this solve's first norm
+            self.predictions = [0, 0]  # Newton starts from the prediction / from TS's own guess
+            W, mesh = problem.W, problem.domain.mesh
+            self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
+            self.shift_v = fem.Constant(mesh, PETSc.ScalarType(0.0))
+            self.shift_a = fem.Constant(mesh, PETSc.ScalarType(0.0))
+            bending, rest = problem.transient_residual_parts(self.u_t, self.u_tt)
+            self.F = fem.form(bending + rest)
+            # As in SteadySolver: the plate's bending Jacobian is linear in w and has no rates, so
+            # it is assembled once (again when its constants change) and added to the rest.
+            rates = ((self.u_t, self.shift_v), (self.u_tt, self.shift_a))
+            self.J_bending, self.J_state = jacobian_parts(bending, rest, problem.u, rates=rates)
+            self.b = fem_petsc.create_vector(self.F)
+            self.B = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
+            self.A, self._bending_key = self.B.duplicate(), None
+            self._reuse = problem.scene.numerics.jacobian_reuse if reuse is None else reuse
+            self._history: list[float] = []  # residual norms of the current Newton solve
+            self._chord, self.reused = False, 0
+            self.X, self.V, self._offset = (self.b.duplicate() for _ in range(3))
+            self._guess, self._guess_f = self.b.duplicate(), self.b.duplicate()
+            self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
+            self.ts = self._make_ts(problem.domain.comm)
+            self._steady_count, self.rate = 0, np.inf
+            self.dt_range = [np.inf, 0.0]
         self._released = False
-        self._scale, self._start_norm = 0.0, 0.0  # the path's scale; this solve's first norm
-        self.predictions = [0, 0]  # Newton starts from the prediction / from TS's own guess
-        W, mesh = problem.W, problem.domain.mesh
-        self.u_t, self.u_tt = fem.Function(W), fem.Function(W)
-        self.shift_v = fem.Constant(mesh, PETSc.ScalarType(0.0))
-        self.shift_a = fem.Constant(mesh, PETSc.ScalarType(0.0))
-        bending, rest = problem.transient_residual_parts(self.u_t, self.u_tt)
-        self.F = fem.form(bending + rest)
-        # As in SteadySolver: the plate's bending Jacobian is linear in w and has no rates, so
-        # it is assembled once (again when its constants change) and added to the rest.
-        self.J_bending, self.J_state = jacobian_parts(
-            bending, rest, problem.u, rates=((self.u_t, self.shift_v), (self.u_tt, self.shift_a)))
-        self.b = fem_petsc.create_vector(self.F)
-        self.B = jacobian_matrix(problem)  # the couplings J can fill (solver.sparsity)
-        self.A, self._bending_key = self.B.duplicate(), None
-        self._reuse = problem.scene.numerics.jacobian_reuse if reuse is None else reuse
-        self._history: list[float] = []  # residual norms of the current Newton solve
-        self._chord, self.reused = False, 0
-        self.X, self.V, self._offset = self.b.duplicate(), self.b.duplicate(), self.b.duplicate()
-        self._guess, self._guess_f = self.b.duplicate(), self.b.duplicate()
-        self.t0, self.dt0, self._resume_dt = 0.0, settings.dt_initial, None
-        self.ts = self._make_ts(problem.domain.comm)
-        self._steady_count, self.rate = 0, np.inf
-        self.dt_range = [np.inf, 0.0]
 
     def _make_ts(self, comm) -> PETSc.TS:
         s = self.settings

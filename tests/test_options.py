@@ -119,3 +119,39 @@ def test_bad_petsc_options_are_refused_before_any_solve(option, value, words):
         opts.delValue(option)
         opts.delValue("steady_snes_monitor")
     check_solver_options(MPI.COMM_WORLD)
+
+
+@pytest.mark.parametrize("kind", ["steady", "transient"])
+def test_a_solver_whose_constructor_fails_holds_nothing(kind, monkeypatch):
+    """A constructor that raises after taking its prefix's defaults (here: the Jacobian's matrix
+    cannot be made) gives them back: nothing held, nothing left in the database, and a solver
+    under the prefix with other defaults is not refused afterwards."""
+    import dataclasses
+
+    from solver import nonlinear, transient
+    prefix, opts = f"optionsfail_{kind}_", PETSc.Options()
+    problem = _problem()
+    steps = problem.scene.transient
+
+    def make(rtol, dt_max):
+        if kind == "steady":
+            return SteadySolver(problem, rtol=rtol, prefix=prefix)
+        return transient.TransientSolver(problem, dataclasses.replace(steps, dt_max=dt_max),
+                                         prefix=prefix)
+
+    def broken(problem):
+        raise RuntimeError("no matrix today")
+    monkeypatch.setattr(nonlinear if kind == "steady" else transient, "jacobian_matrix", broken)
+    with pytest.raises(RuntimeError, match="no matrix today"):
+        make(1e-7, steps.dt_max)
+    assert prefix not in nonlinear._HELD_DEFAULTS
+    assert not any(key.startswith(prefix) for key in opts.getAll())
+    monkeypatch.undo()
+    other = make(1e-5, steps.dt_max / 3)
+    try:
+        if kind == "steady":
+            assert other.snes.getTolerances()[0] == 1e-5
+        else:
+            assert opts.getReal(prefix + "ts_adapt_dt_max") == steps.dt_max / 3
+    finally:
+        other.destroy()
