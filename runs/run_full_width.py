@@ -10,7 +10,8 @@ pc/BWP (and p - pa, (p - pa)/BWP at speed), DIR/lateral_wrap_centre.csv and
 DIR/longitudinal_centre_land.csv, and DIR/summary.json. With analysis.kind = "transient" it
 integrates in time first (PETSc options under -transient_) and also writes DIR/series.xdmf
 (+ .h5), DIR/history.csv and DIR/checkpoint.npz; the fields and summary are the final state's.
-Exit status: 0 converged, 2 bad input, 3 solver failure.
+Exit status: 0 converged, 2 bad input, 3 solver failure, 4 an unforeseen error (its traceback
+printed, every rank stopped: solver.mpi_main).
 """
 from __future__ import annotations
 
