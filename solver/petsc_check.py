@@ -17,43 +17,29 @@ from petsc4py import PETSc
 from solver.nonlinear import DRY_PREFIX, VI_PREFIX
 from solver.nonlinear import PREFIX as STEADY_PREFIX
 from solver.transient import PREFIX as TRANSIENT_PREFIX
+from solver.transient import own_options
 
-# options the transient solver reads itself (solver.transient.TransientSolver), with a default
-TRANSIENT_OWN = (("pressure_in_error", "bool"), ("predictor", "bool"), ("path_rtol", "real"))
 REASONS = {62: "a wrong argument", 63: "a value out of range or not a number",
            75: "arguments that do not go together", 86: "an unknown type (misspelt, or a package "
            "this PETSc was built without)", 95: "bad input"}
+# each prefix's outer solver; every one has solver.reduced's inner KSP under <prefix>reduced_
+SOLVERS = ((STEADY_PREFIX, PETSc.SNES), (DRY_PREFIX, PETSc.SNES), (VI_PREFIX, PETSc.SNES),
+           (TRANSIENT_PREFIX, PETSc.TS))
 
 
-def _snes(comm, prefix: str) -> None:
-    objects = [PETSc.SNES().create(comm), PETSc.KSP().create(comm)]
+def _read(comm, prefix: str, outer) -> None:
+    """Let a bare ``outer`` (PETSc.SNES or PETSc.TS) under ``prefix`` and the inner KSP under
+    ``prefix + "reduced_"`` read their options (and the transient solver its own ones)."""
+    if prefix == TRANSIENT_PREFIX:
+        own_options(prefix)
+    objects = [outer().create(comm), PETSc.KSP().create(comm)]
     try:
-        objects[0].setOptionsPrefix(prefix)
-        objects[0].setFromOptions()
-        objects[1].setOptionsPrefix(prefix + "reduced_")  # solver.reduced's inner solve
-        objects[1].setFromOptions()
+        for obj, its_prefix in zip(objects, (prefix, prefix + "reduced_")):
+            obj.setOptionsPrefix(its_prefix)
+            obj.setFromOptions()
     finally:
         for obj in objects:
             obj.destroy()
-
-
-def _ts(comm, prefix: str) -> None:
-    opts = PETSc.Options()
-    for name, kind in TRANSIENT_OWN:
-        if opts.hasName(prefix + name):
-            (opts.getBool if kind == "bool" else opts.getReal)(prefix + name)
-    objects = [PETSc.TS().create(comm), PETSc.KSP().create(comm)]
-    try:
-        objects[0].setOptionsPrefix(prefix)
-        objects[0].setFromOptions()
-        objects[1].setOptionsPrefix(prefix + "reduced_")
-        objects[1].setFromOptions()
-    finally:
-        for obj in objects:
-            obj.destroy()
-
-
-SOLVERS = ((STEADY_PREFIX, _snes), (DRY_PREFIX, _snes), (VI_PREFIX, _snes), (TRANSIENT_PREFIX, _ts))
 
 
 def _message(err: PETSc.Error) -> str:
@@ -68,12 +54,12 @@ def check_solver_options(comm) -> None:
     """Raise ValueError if PETSc refuses the options given under a solver's prefix (collective:
     every rank reads the same options and fails alike)."""
     given = PETSc.Options().getAll()
-    for prefix, build in SOLVERS:
+    for prefix, outer in SOLVERS:
         mine = sorted(key for key in given if key.startswith(prefix))
         if not mine:
             continue
         try:
-            build(comm, prefix)
+            _read(comm, prefix, outer)
         except PETSc.Error as err:
             listed = " ".join(f"-{key} {given[key]}".rstrip() for key in mine)
             reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")

@@ -87,6 +87,17 @@ STEADY_STEPS = 3  # consecutive steps below the steady tolerance
 # history within 7e-6 of the strict Newton's.
 PATH_RTOL = 1e-6
 RESTART_STEP = 1e-4  # first step after a restart, as a fraction of the checkpoint's step
+# the options the transient solver reads itself, under its prefix, with their defaults
+OWN_OPTIONS = {"pressure_in_error": False, "predictor": True, "path_rtol": PATH_RTOL}
+
+
+def own_options(prefix: str) -> dict:
+    """OWN_OPTIONS as given under ``prefix`` (a bool default reads a bool, a number a real;
+    PETSc.Error where the given text is neither)."""
+    opts = PETSc.Options()
+    read = {name: opts.getBool if isinstance(default, bool) else opts.getReal
+            for name, default in OWN_OPTIONS.items()}
+    return {name: read[name](prefix + name, default) for name, default in OWN_OPTIONS.items()}
 
 
 @dataclass
@@ -136,10 +147,9 @@ class TransientSolver:
                  observer: Callable | None = None, reuse: float | None = None):
         """``reuse``: the chord steps' start (None: the scene's numerics.jacobian_reuse)."""
         self.problem, self.settings, self.prefix, self.observer = problem, settings, prefix, observer
-        opts = PETSc.Options()
-        self.pressure_in_error = opts.getBool(prefix + "pressure_in_error", False)
-        self.predict = opts.getBool(prefix + "predictor", True)
-        self.path_rtol = opts.getReal(prefix + "path_rtol", PATH_RTOL)
+        own = own_options(prefix)
+        self.pressure_in_error, self.predict = own["pressure_in_error"], own["predictor"]
+        self.path_rtol = own["path_rtol"]
         # held before any PETSc object is made: refused if a live solver under the prefix asks
         # for other step bounds (the database holds one value a name, solver.nonlinear), and
         # given back if the rest of the constructor fails
