@@ -50,7 +50,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import petsc_options, split_petsc
+from run_full_width import petsc_options, split_petsc, warn_unread
 
 HERE = Path(__file__).resolve().parent
 GEOMETRIES = ("50_50", "50_450", "600_50")
@@ -333,7 +333,7 @@ def main(argv=None) -> int:
     comm, begin = MPI.COMM_WORLD, time.perf_counter()
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
-        check_solver_options(comm)
+        check_solver_options(comm, petsc_args)
         for g in args.geometries:
             for d in args.domains:
                 for v in args.speeds:
@@ -364,6 +364,7 @@ def main(argv=None) -> int:
             solve_chain(g, d, args.speeds, args.overrides, comm, done, record)
     failed = sum(not r["converged"] for r in rows)
     say("\n" + comparison_table(rows, args.geometries, args.speeds))
+    warn_unread(petsc_args, comm, say)
     say(f"\ndone: {len(rows)} solves on record ({failed} failed), {time.perf_counter() - begin:.1f} s")
     return 0
 

@@ -39,7 +39,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import petsc_options, split_petsc, sweep_parser
+from run_full_width import petsc_options, split_petsc, sweep_parser, warn_unread
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_flying_height.toml"
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     world, start = MPI.COMM_WORLD, time.perf_counter()
     say = print if world.rank == 0 else (lambda *a, **k: None)
     try:
-        check_solver_options(world)
+        check_solver_options(world, petsc_args)
         sweep = sw.load_sweep(args.scene, args.overrides, [], world.size, args.group_size)
         cases = grid_cases(args, sweep.base.roller.land_width, sweep.base.roller.groove_width)
         for case in cases:
@@ -92,6 +92,7 @@ def main(argv=None) -> int:
         for line in check_findings(result.rows):
             say(line)
         plot_flying_height(result.rows, out_dir)
+    warn_unread(petsc_args, world, say)
     say(f"done: {len(cases)} cases, {result.failed} failed, {time.perf_counter() - start:.1f} s; "
         f"wrote {out_dir / (NAME + '.csv')}, {NAME}.json, {NAME}.png, .pdf")
     return 3 if (args.strict and result.failed) else 0

@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     try:
         scene = load_scene(args.scene, args.overrides)
         check_supported(scene)
-        check_solver_options(comm)
+        check_solver_options(comm, petsc_args)
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
@@ -126,6 +126,7 @@ def main(argv=None) -> int:
         kept = (" (the transient history and last checkpoint are kept)"
                 if scene.analysis.kind == "transient" else "")
         say(f"error: {err}\nNo results were written to {out_dir}{kept}.", file=sys.stderr)
+        warn_unread(petsc_args, comm, say)
         return 3
     except ValueError as err:  # geometry parameters refused by geometry/
         say(f"error: {err}", file=sys.stderr)
@@ -135,7 +136,20 @@ def main(argv=None) -> int:
         write_fields(result.problem, result.data, out_dir, flying_point(result))
     write_summary(figures, out_dir, comm)
     report(figures, out_dir, say)
+    warn_unread(petsc_args, comm, say)
     return 0
+
+
+def warn_unread(petsc_args: list[str], comm, say) -> None:
+    """Name the command line's options under a solver's prefix that nothing read, which PETSc
+    ignores without a word: a misspelt name (solver.petsc_check has read every prefix's
+    options once before the run, so an option of a solver the run did not make counts as
+    read)."""
+    from solver.petsc_check import unread_options
+    unread = unread_options(petsc_args, comm)
+    if unread:
+        say("warning: no solver read " + " ".join(f"-{name}" for name in unread) + " (misspelt? "
+            "-help lists the options each solver reads)", file=sys.stderr)
 
 
 def check_supported(scene) -> None:

@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import petsc_options, split_petsc, sweep_parser
+from run_full_width import petsc_options, split_petsc, sweep_parser, warn_unread
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_SCENE = HERE / "ch5_traction_map.toml"
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     say = print if world.rank == 0 else (lambda *a, **k: None)
     cases = grid_cases(args)
     try:
-        check_solver_options(world)
+        check_solver_options(world, petsc_args)
         sweep = sw.load_sweep(args.scene, args.overrides, cases, world.size, args.group_size)
         inputs = rice_gans_inputs(args)
         for case in cases:  # a bad --rg-* value fails here, before any solve
@@ -97,6 +97,7 @@ def main(argv=None) -> int:
         plot_map(result.rows, out_dir)
     for line in check_findings(result.rows):
         say(line)
+    warn_unread(petsc_args, world, say)
     say(f"done: {len(cases)} cases, {result.failed} failed, {time.perf_counter() - start:.1f} s; "
         f"wrote {out_dir / sw.TABLE_CSV}, {sw.TABLE_JSON}, traction_map.png, .pdf")
     return 3 if (args.strict and result.failed) else 0

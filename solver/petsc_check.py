@@ -5,11 +5,20 @@ A misspelt type (``-steady_ksp_type gmress``) or a value that is not a number
 naming the prefix, the options given under it and PETSc's own message, instead of a PETSc error
 and an MPI abort in the middle of the run. Each prefix's objects are made bare (a SNES and the
 inner KSP of ``solver.reduced`` for the steady solvers, a TS and its inner KSP for the transient
-one) and read their options; nothing is solved. Options that are read only when a matrix is
-factorised (``-steady_reduced_mat_mumps_icntl_*``) are not tried here.
+one) and read their options; nothing is solved. MUMPS's options, which PETSc reads only as it
+factorises (``-steady_reduced_mat_mumps_icntl_7 99``), are tried on an identity matrix.
+
+Every SNES, KSP, PC and TS groovefoil makes has one of the prefixes in SOLVERS, so an option of
+theirs given with no prefix (``-snes_monitor``) or another one (``-stedy_snes_monitor``) reaches
+nothing: it is refused too, with the prefixes it could go under. A misspelt name under a right
+prefix (``-steady_snes_monitr``) PETSc cannot tell from one read later; ``unread_options``
+lists, after a run, the options under a solver's prefix that no solver read.
 """
 from __future__ import annotations
 
+import ctypes
+import difflib
+import os
 import re
 
 from petsc4py import PETSc
@@ -25,6 +34,13 @@ REASONS = {62: "a wrong argument", 63: "a value out of range or not a number",
 # each prefix's outer solver; every one has solver.reduced's inner KSP under <prefix>reduced_
 SOLVERS = ((STEADY_PREFIX, PETSc.SNES), (DRY_PREFIX, PETSc.SNES), (VI_PREFIX, PETSc.SNES),
            (TRANSIENT_PREFIX, PETSc.TS))
+PREFIXES = tuple(prefix for prefix, _ in SOLVERS)
+ROLES = {STEADY_PREFIX: "the steady solve", DRY_PREFIX: "the dry contact at rest",
+         VI_PREFIX: "the rigid model's VI", TRANSIENT_PREFIX: "time stepping"}
+# an option of a solver object: its type's name (or MUMPS's / SuperLU_dist's) at the start of the
+# option or after an underscore; what comes before is the object's prefix
+SOLVER_OPTION = re.compile(r"(?<![^_])(?:snes|ksp|pc|ts|mat_mumps|mat_superlu_dist)_")
+MUMPS_NUMBER = re.compile(r"(?<![^_])mat_mumps_(icntl|cntl)_\d+$")
 
 
 def _read(comm, prefix: str, outer) -> None:
@@ -50,9 +66,104 @@ def _message(err: PETSc.Error) -> str:
     return words[-1] if words else f"error code {err.ierr}"
 
 
-def check_solver_options(comm) -> None:
-    """Raise ValueError if PETSc refuses the options given under a solver's prefix (collective:
-    every rank reads the same options and fails alike)."""
+def option_names(petsc_args) -> list[str]:
+    """The option names, without their dash, among a command line's PETSc words."""
+    return [word[1:] for word in petsc_args if re.match(r"-[A-Za-z]", word)]
+
+
+def _factor_prefix(prefix: str, rest: str) -> str:
+    """Where option ``rest`` goes for the solver under ``prefix``: MUMPS's options under the
+    inner KSP's prefix (solver.reduced), but the rigid VI's own (it factorises its matrix)."""
+    return prefix + ("reduced_" if rest.startswith("mat_") and prefix != VI_PREFIX else "")
+
+
+def _misplaced(name: str) -> str | None:
+    """Why the solver object's option ``name`` reaches no solver, or None if it may."""
+    found = SOLVER_OPTION.search(name)
+    if found is None or name.startswith(PREFIXES):
+        return None
+    stem, rest = name[:found.start()], name[found.start():]
+    if not stem:
+        kinds = [TRANSIENT_PREFIX] if rest.startswith("ts_") else list(ROLES)
+        return (f"-{name} has no prefix, and each solver reads its options under its own: "
+                + ", ".join(f"-{_factor_prefix(prefix, rest)}{rest if i == 0 else ''} for "
+                            f"{ROLES[prefix]}" for i, prefix in enumerate(kinds)))
+    first = stem.split("_")[0] + "_"
+    close = difflib.get_close_matches(first, PREFIXES, n=1, cutoff=0.6)
+    guess = f" (-{close[0]}{name[len(first):]}?)" if close else ""
+    return (f"-{name}: no solver reads options under -{stem}; the prefixes are "
+            + ", ".join(f"-{prefix}" for prefix in PREFIXES) + guess)
+
+
+def _check_names(names) -> None:
+    """Refuse the solver objects' options that reach no solver, and MUMPS's ICNTL / CNTL values
+    that are not numbers (read here as MUMPS's factorisation would read them)."""
+    opts = PETSc.Options()
+    wrong = [why for why in map(_misplaced, names) if why]
+    for name in filter(MUMPS_NUMBER.search, names):
+        integer = MUMPS_NUMBER.search(name).group(1) == "icntl"
+        try:
+            opts.getInt(name) if integer else opts.getReal(name)
+        except PETSc.Error:
+            wrong.append(f"-{name} {opts.getString(name, '')}".rstrip() + ": not "
+                         + ("an integer" if integer else "a number"))
+    if wrong:
+        raise ValueError("PETSc options refused: " + "; ".join(wrong))
+
+
+def _factorise_tiny(comm, prefix: str) -> None:
+    """Factorise an identity, a row per rank, with MUMPS under the factor's ``prefix``, so that
+    PETSc reads (and range-checks) the MUMPS options given there; MUMPS's own output is off
+    meanwhile (ICNTL(1)-(4) = 0; the user's values put back after)."""
+    opts = PETSc.Options()
+    quiet = [f"{prefix}mat_mumps_icntl_{i}" for i in (1, 2, 3, 4)]
+    kept = {name: opts.getString(name) for name in quiet if opts.hasName(name)}
+    A = PETSc.Mat().createAIJ(((1, None), (1, None)), nnz=(1, 0), comm=comm)
+    ksp = PETSc.KSP().create(comm)
+    try:
+        for name in quiet:
+            opts[name] = 0
+        row = A.getOwnershipRange()[0]
+        A.setValue(row, row, 1.0)
+        A.assemble()
+        ksp.setOptionsPrefix(prefix)
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.setUp()
+    finally:
+        ksp.destroy()
+        A.destroy()
+        for name in quiet:
+            opts.delValue(name)
+        for name, value in kept.items():
+            opts[name] = value
+
+
+def _try_mumps(comm, names) -> None:
+    """Refuse MUMPS options that PETSc refuses as it factorises (a value out of range)."""
+    prefixes = sorted({name[:MUMPS_NUMBER.search(name).start()]
+                       for name in filter(MUMPS_NUMBER.search, names)})
+    for prefix in prefixes:
+        try:
+            _factorise_tiny(comm, prefix)
+        except PETSc.Error as err:
+            given = PETSc.Options().getAll()
+            listed = " ".join(f"-{key} {given[key]}".rstrip() for key in sorted(given)
+                              if key.startswith(prefix + "mat_mumps_"))
+            reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")
+            raise ValueError(f"PETSc refused the MUMPS options under -{prefix} ({listed}): "
+                             f"{reason}. PETSc said: {_message(err)}.") from None
+
+
+def check_solver_options(comm, petsc_args=()) -> None:
+    """Raise ValueError if the command line's ``petsc_args`` give a solver object's option that
+    reaches no solver, or if PETSc refuses the options given under a solver's prefix
+    (collective: every rank reads the same options and fails alike)."""
+    names = option_names(petsc_args)
+    _check_names(names)
+    _try_mumps(comm, names)
     given = PETSc.Options().getAll()
     for prefix, outer in SOLVERS:
         mine = sorted(key for key in given if key.startswith(prefix))
@@ -66,3 +177,26 @@ def check_solver_options(comm) -> None:
             raise ValueError(f"PETSc refused the options under -{prefix} ({listed}): {reason}. "
                              f"PETSc said: {_message(err)}. Add -help to see what each option "
                              f"takes.") from None
+
+
+def _petsc_library():
+    """The PETSc library this process runs (ctypes), for what petsc4py does not wrap, or None."""
+    with open("/proc/self/maps") as maps:
+        for line in maps:
+            fields = line.split()
+            if len(fields) >= 6 and os.path.basename(fields[-1]).startswith("libpetsc"):
+                return ctypes.CDLL(fields[-1])
+    return None
+
+
+def unread_options(petsc_args, comm, prefixes=PREFIXES) -> list[str]:
+    """The options of ``petsc_args`` under one of ``prefixes`` that no rank has read so far
+    (PETSc's PetscOptionsUsed; collective): after check_solver_options and a run, the misspelt
+    names. Empty where the PETSc library cannot be found."""
+    lib = _petsc_library()
+    names = [name for name in option_names(petsc_args) if name.startswith(tuple(prefixes))]
+    used = ctypes.c_int(0)  # PetscBool
+    unread = [lib is not None and lib.PetscOptionsUsed(None, name.encode(), ctypes.byref(used)) == 0
+              and not used.value for name in names]
+    ranks = comm.allgather(unread)
+    return [name for i, name in enumerate(names) if all(flags[i] for flags in ranks)]

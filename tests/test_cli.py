@@ -118,13 +118,23 @@ def test_bad_input_exits_nonzero_with_named_parameter(args, words, tmp_path):
     assert not (tmp_path / "summary.json").exists()
 
 
-@pytest.mark.parametrize("option", [["-steady_ksp_type", "gmress"], ["-dry_snes_max_it", "ten"]])
-def test_bad_petsc_option_exits_2_naming_it(option, tmp_path):
-    """A PETSc option PETSc refuses is bad input: exit 2 before any solve, the option named,
-    no results (it was a PETSc error and an MPI abort, status 4, from inside the solve)."""
+@pytest.mark.parametrize("option, words", [
+    (["-steady_ksp_type", "gmress"], ["-steady_ksp_type gmress", "PETSc refused"]),
+    (["-dry_snes_max_it", "ten"], ["-dry_snes_max_it ten", "PETSc refused"]),
+    # read only at the first factorisation: it was a PETSc error and an MPI abort there
+    (["-dry_reduced_mat_mumps_icntl_4", "x"], ["-dry_reduced_mat_mumps_icntl_4 x: not an integer"]),
+    # PETSc ignored these without a word
+    (["-snes_monitor"], ["-snes_monitor has no prefix", "-dry_ for the dry contact at rest"]),
+    (["-dyr_snes_monitor"], ["under -dyr_;", "(-dry_snes_monitor?)"]),
+])
+def test_bad_petsc_option_exits_2_naming_it(option, words, tmp_path):
+    """A PETSc option PETSc refuses, or one that reaches no solver, is bad input: exit 2 before
+    any solve, the option named, no results (a refused one was a PETSc error and an MPI abort,
+    status 4, from inside the solve)."""
     proc = run([*COARSE, "--out", str(tmp_path), *option], ranks=2)
     assert proc.returncode == 2, proc.stderr[-3000:]
-    assert f"{option[0]} {option[1]}" in proc.stderr and "PETSc refused" in proc.stderr
+    for word in words:
+        assert word in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "summary.json").exists()
 
@@ -142,12 +152,17 @@ def test_failed_solve_writes_no_results(tmp_path):
 def test_petsc_options_read_at_initialisation_work_from_the_command_line(tmp_path):
     """-log_view :FILE (an option PETSc reads only when it starts) writes its log on 2 ranks,
     beside an ordinary prefixed option; put into the options database after PETSc had started,
-    it left an empty file."""
+    it left an empty file. A misspelt option under a solver's prefix is named at the end."""
     log = tmp_path / "log.txt"
     proc = run([*COARSE, "--out", str(tmp_path / "out"), "--set", "output.fields=false",
-                "-log_view", f":{log}", "-dry_snes_monitor"], ranks=2)
+                "-log_view", f":{log}", "-dry_snes_monitor", "-dry_snes_linesearch_monitr"],
+               ranks=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "SNES Function norm" in proc.stdout
+    # the misspelt one, which PETSc ignores, is named after the run; nothing else is
+    warning = [line for line in proc.stderr.splitlines() if line.startswith("warning: no solver read")]
+    assert len(warning) == 1 and "-dry_snes_linesearch_monitr (" in warning[0]
+    assert "-dry_snes_monitor" not in warning[0] and "log_view" not in warning[0]
     text = log.read_text()
     assert "SNESSolve" in text
     assert re.search(r"with 2 (MPI )?process", text)  # PETSc 3.18: processors, 3.22: MPI processes

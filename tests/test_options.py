@@ -121,6 +121,64 @@ def test_bad_petsc_options_are_refused_before_any_solve(option, value, words):
     check_solver_options(MPI.COMM_WORLD)
 
 
+@pytest.mark.parametrize("args, words", [
+    (["-snes_monitor"], ["-snes_monitor has no prefix", "-steady_snes_monitor for the steady solve",
+                         "-dry_ for the dry contact at rest"]),
+    (["-ts_max_steps", "5"], ["-ts_max_steps has no prefix", "-transient_ts_max_steps"]),
+    (["-mat_mumps_icntl_4", "2"], ["-steady_reduced_mat_mumps_icntl_4 for the steady solve",
+                                   "-rigid_ for the rigid model's VI"]),
+    (["-stedy_snes_monitor"], ["under -stedy_;", "(-steady_snes_monitor?)"]),
+    (["-transiet_reduced_ksp_type", "gmres"], ["under -transiet_reduced_;",
+                                               "(-transient_reduced_ksp_type?)"]),
+    (["-steady_reduced_mat_mumps_icntl_4", "x"], ["-steady_reduced_mat_mumps_icntl_4 x: not an integer"]),
+    (["-steady_reduced_mat_mumps_icntl_7", "2.5"], ["-steady_reduced_mat_mumps_icntl_7 2.5: not an integer"]),
+    (["-dry_reduced_mat_mumps_cntl_1", "small"], ["-dry_reduced_mat_mumps_cntl_1 small: not a number"]),
+    (["-steady_reduced_mat_mumps_icntl_7", "99"], ["MUMPS options under -steady_reduced_",
+                                                   "-steady_reduced_mat_mumps_icntl_7 99",
+                                                   "out of range", "Valid values are"]),
+])
+def test_options_that_reach_no_solver_are_refused(args, words):
+    """An option of a solver object with no prefix, or under one no solver has, reaches nothing:
+    refused with where it could go; a MUMPS control whose value is not a number (read only at the
+    first factorisation, an MPI abort there) is refused before any solve."""
+    from solver.petsc_check import check_solver_options
+    opts, good = PETSc.Options(), ["-steady_reduced_mat_mumps_icntl_14", "30", "-options_left",
+                                   "-steady_reduced_sub_pc_type", "ilu", "-log_view"]
+    opts.insertString(" ".join(good[:-1]))
+    try:
+        check_solver_options(MPI.COMM_WORLD, good)
+        opts.insertString(" ".join(args))
+        with pytest.raises(ValueError) as err:
+            check_solver_options(MPI.COMM_WORLD, args + good)
+        for word in words:
+            assert word in str(err.value)
+    finally:
+        for name in (w[1:] for w in args + good if w.startswith("-")):
+            opts.delValue(name)
+
+
+def test_unread_options_are_the_misspelt_ones_under_a_solvers_prefix():
+    """After the solvers have read their options, the command line's names under a solver's
+    prefix that none read are listed, on every rank alike; PETSc's own options are not."""
+    from solver.petsc_check import unread_options
+    args = ["-unreadtest_snes_monitr", "-unreadtest_snes_max_it", "5", "-options_left"]
+    opts = PETSc.Options()
+    opts.insertString(" ".join(args))
+    snes = PETSc.SNES().create(MPI.COMM_WORLD)
+    try:
+        snes.setOptionsPrefix("unreadtest_")
+        assert unread_options(args, MPI.COMM_WORLD, prefixes=("unreadtest_",)) == [
+            "unreadtest_snes_monitr", "unreadtest_snes_max_it"]
+        snes.setFromOptions()
+        assert snes.getTolerances()[3] == 5
+        assert unread_options(args, MPI.COMM_WORLD, prefixes=("unreadtest_",)) == [
+            "unreadtest_snes_monitr"]
+    finally:
+        snes.destroy()
+        for name in ("unreadtest_snes_monitr", "unreadtest_snes_max_it", "options_left"):
+            opts.delValue(name)
+
+
 @pytest.mark.parametrize("kind", ["steady", "transient"])
 def test_a_solver_whose_constructor_fails_holds_nothing(kind, monkeypatch):
     """A constructor that raises after taking its prefix's defaults (here: the Jacobian's matrix

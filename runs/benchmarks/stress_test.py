@@ -36,7 +36,7 @@ from pathlib import Path
 
 RUNS = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(RUNS))
-from run_full_width import petsc_options, split_petsc  # noqa: E402
+from run_full_width import petsc_options, split_petsc, warn_unread  # noqa: E402
 
 SINGLE_LAND = RUNS / "ch4_single_land_50_450.toml"
 BASE = ("roller.land_width=300 um", "roller.groove_width=500 um", "operation.tape_speed=6 m/s",
@@ -223,7 +223,7 @@ def main(argv=None) -> int:
     comm = MPI.COMM_WORLD
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
-        check_solver_options(comm)
+        check_solver_options(comm, petsc_args)
     except ValueError as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
@@ -239,6 +239,7 @@ def main(argv=None) -> int:
         if args.csv and comm.rank == 0:
             write_csv(rows, Path(args.csv))
     failed = [r for r in rows if not r["converged"]]
+    warn_unread(petsc_args, comm, say)
     say(f"\n{len(rows) - len(failed)} converged, {len(failed)} failed"
         + (": " + ", ".join(f"{r['group']}:{r['case']}" for r in failed) if failed else ""))
     return 3 if failed and args.strict else 0
