@@ -327,6 +327,7 @@ def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    from solver.outdir import make_writable
     from solver.petsc_check import check_solver_options
     from solver.scene import SceneError
 
@@ -340,10 +341,11 @@ def main(argv=None) -> int:
                     scene_for(g, d, v, args.overrides)
         imported = [row_from_summary(p, args.geometries, args.speeds, args.overrides)
                     for p in args.import_summary]
+        out_dir = Path(args.out)
+        make_writable(out_dir, comm)
     except (SceneError, ValueError, OSError, KeyError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
-    out_dir = Path(args.out)
     rows = comm.bcast(read_record(out_dir) if comm.rank == 0 else None, root=0)
     rows += [r for r in imported if r["scene_hash"] not in {x["scene_hash"] for x in rows}]
     if comm.rank == 0 and imported:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from solver.fields_h5 import Fields, FieldsError, field_names, read_fields
+from solver.outdir import make_writable
 from solver.units import to_si
 
 
@@ -240,7 +241,7 @@ def make_figures(args: argparse.Namespace, say=print) -> list[Path]:
     fields = read_fields(args.directory, [PLOTS[n].field for n in names])
     cuts = cut_positions(fields, summary, args.x, args.y)
     out_dir = args.out or args.directory
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_writable(out_dir, what="--out" if args.out else "DIR")
     written = save(plot_cut(fields, cuts, names, lateral=True), out_dir, "lateral", args.formats, say)
     written += save(plot_cut(fields, cuts, names, lateral=False), out_dir, "longitudinal",
                     args.formats, say)

@@ -112,11 +112,11 @@ def main(argv=None) -> int:
         scene = load_scene(args.scene, args.overrides)
         check_supported(scene)
         check_solver_options(comm, petsc_args)
+        out_dir = Path(args.out or scene.output.directory)
+        remove_stale(out_dir, comm, "--out" if args.out else "output.directory")
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
-    out_dir = Path(args.out or scene.output.directory)
-    remove_stale(out_dir, comm)
     try:
         if scene.analysis.kind == "transient":
             result = solve_transient(scene, comm, out_dir)

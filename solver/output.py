@@ -16,15 +16,17 @@ from dolfinx.io import XDMFFile
 from solver import compat
 from solver import metrics
 from solver.metrics import nodal_contact_pressure
+from solver.outdir import make_writable
 
 FIELD_FILES = ("fields.xdmf", "fields.h5")
 CSV_FILES = ("lateral_wrap_centre.csv", "longitudinal_centre_land.csv")
 
 
-def remove_stale(out_dir: Path, comm) -> None:
-    """Delete results of an earlier run in ``out_dir`` before a new solve starts."""
+def remove_stale(out_dir: Path, comm, what: str = "--out") -> None:
+    """Make ``out_dir`` and delete results of an earlier run in it before a new solve starts;
+    solver.outdir.OutputDirError (a ValueError) on every rank if it cannot be written."""
+    make_writable(out_dir, comm, what)
     if comm.rank == 0:
-        out_dir.mkdir(parents=True, exist_ok=True)
         for name in FIELD_FILES + CSV_FILES + ("summary.json", "series.xdmf", "series.h5"):
             (out_dir / name).unlink(missing_ok=True)
     comm.barrier()

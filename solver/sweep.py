@@ -33,6 +33,7 @@ from typing import Callable
 from solver import continuation
 from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SolverError
+from solver.outdir import make_writable
 from solver.pipeline import SteadyResult, summary
 from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene, identity_values, read_scene_file
@@ -335,9 +336,10 @@ def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1
     rounds, write the table on rank 0 after each round and at the end. ``say`` prints (rank 0).
     ``decorate(rows) -> rows`` (e.g. the Rice & Gans columns) is applied before every write and
     ``extra_meta`` joins the table's metadata. Raises ValueError when the table there belongs to
-    another scene."""
+    another scene, OutputDirError (a ValueError) when ``out_dir`` cannot be written."""
     from mpi4py import MPI
     world, start = MPI.COMM_WORLD, time.perf_counter()
+    make_writable(out_dir, world, "--out (or the scene's output.directory)")
     table = world.bcast(read_table(out_dir, name) if world.rank == 0 else None, root=0)
     if table is not None and table.get("scene_id") != sweep.scene_id:
         raise ValueError(f"{out_dir / (name + '.json')} holds a sweep of another scene (scene_id "

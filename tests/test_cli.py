@@ -139,6 +139,18 @@ def test_bad_petsc_option_exits_2_naming_it(option, words, tmp_path):
     assert not (tmp_path / "summary.json").exists()
 
 
+@pytest.mark.parametrize("where", ["a file", "under a file"])
+def test_output_directory_that_cannot_be_written_exits_2_before_solving(where, tmp_path):
+    """--out naming a file, or a directory under one: exit 2 on every rank with the directory
+    and the reason, before any solve (it was a traceback and an MPI abort, status 4)."""
+    (tmp_path / "a_file").write_text("")
+    out = tmp_path / "a_file" if where == "a file" else tmp_path / "a_file" / "results"
+    proc = run([*COARSE, "--out", str(out)], ranks=2)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    assert f"--out = '{out}': cannot write there" in proc.stderr
+    assert "Traceback" not in proc.stderr and "converged" not in proc.stdout
+
+
 def test_failed_solve_writes_no_results(tmp_path):
     (tmp_path / "summary.json").write_text('{"converged": true}')  # a stale result
     # a scene at rest is the dry contact alone, whose solver has the prefix dry_

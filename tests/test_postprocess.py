@@ -205,6 +205,7 @@ def _drop_field(xdmf: Path, name: str) -> None:
     ("cut_outside", ["--y", "outside the tape"]),
     ("only_p_of_dry_run", ["skipping p", "nothing to plot"]),
     ("bad_format", ["--formats", "unsupported xyz"]),
+    ("file_in_the_way", ["--out = ", "cannot write there"]),
 ])
 def test_bad_input_exits_nonzero_with_a_clear_message(outputs, cli, tmp_path, capsys, case, words):
     out = tmp_path / "out"
@@ -224,7 +225,8 @@ def test_bad_input_exits_nonzero_with_a_clear_message(outputs, cli, tmp_path, ca
         with h5py.File(out / "fields.h5", "a") as h5:
             del h5["/Function/h/0"]
     args += {"unknown_field": ["--fields", "h,q"], "cut_outside": ["--y", "1 m"],
-             "only_p_of_dry_run": ["--fields", "p"], "bad_format": ["--formats", "png,xyz"]}.get(case, [])
+             "only_p_of_dry_run": ["--fields", "p"], "bad_format": ["--formats", "png,xyz"],
+             "file_in_the_way": ["--out", str(out / "summary.json")]}.get(case, [])
     try:
         code = cli.main(args)
     except SystemExit as exit_:  # argparse

@@ -169,6 +169,10 @@ def test_bad_grid_is_refused(tmp_path):
     assert proc.returncode == 2 and "--group-size" in proc.stderr
     proc = run([*QUICK, "--rg-friction", "0", "--out", str(tmp_path)], ranks=1)
     assert proc.returncode == 2 and "friction = 0.0" in proc.stderr
+    (tmp_path / "a_file").write_text("")  # an output directory that cannot be made
+    proc = run([*QUICK, "--out", str(tmp_path / "a_file" / "map")], ranks=2)
+    assert proc.returncode == 2 and "cannot write there" in proc.stderr, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
 
 
 def test_retarget_changes_operation_constants_only():

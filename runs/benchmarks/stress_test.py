@@ -219,11 +219,14 @@ def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    from solver.outdir import make_writable
     from solver.petsc_check import check_solver_options
     comm = MPI.COMM_WORLD
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
         check_solver_options(comm, petsc_args)
+        if args.csv:
+            make_writable(Path(args.csv).resolve().parent, comm, "--csv's directory")
     except ValueError as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
