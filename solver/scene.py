@@ -413,13 +413,18 @@ def build_scene(data: dict[str, dict[str, Any]], overrides: list[str] = ()) -> S
 
 
 def read_scene_file(path: str | Path) -> dict:
-    """The tables of a TOML scene file; SceneError if it is missing or not valid TOML."""
+    """The tables of a TOML scene file; SceneError if it is missing, cannot be read (a
+    directory, not text) or is not valid TOML."""
     try:
         return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise SceneError(f"scene file {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"scene file {str(path)!r} is not valid TOML: {err}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        why = "a directory" if isinstance(err, IsADirectoryError) else getattr(err, "strerror", None) or str(err)
+        raise SceneError(f"scene file {str(path)!r} cannot be read ({why}): a TOML file "
+                         f"is expected") from None
 
 
 def load_scene(path: str | Path | None = None, overrides: list[str] = ()) -> Scene:

@@ -355,6 +355,22 @@ def test_missing_scene_file(tmp_path):
     assert str(path) in str(err.value)
 
 
+@pytest.mark.parametrize("what, words", [("directory", ["cannot be read (a directory)"]),
+                                         ("binary", ["cannot be read", "utf-8"])])
+def test_unreadable_scene_file(tmp_path, what, words):
+    """A directory or a file that is not text given as the scene: SceneError (exit 2), not an
+    OSError traceback (a directory was exit status 4)."""
+    path = tmp_path / "scene.toml"
+    if what == "directory":
+        path.mkdir()
+    else:
+        path.write_bytes(b"\xd0\xff\x00 thickness")
+    with pytest.raises(SceneError) as err:
+        load_scene(path)
+    for word in [str(path), "a TOML file is expected", *words]:
+        assert word in str(err.value)
+
+
 @pytest.mark.parametrize("text", ["[tape\nthickness = 1\n", "[tape]\nthickness = 7 um\n",
                                   "[tape]\nthickness =\n", "[tape]\nthickness = 1\nthickness = 2\n"],
                          ids=["unclosed table", "unquoted unit", "no value", "duplicate key"])
