@@ -278,6 +278,9 @@ class Transient(_Params):
                    'speed 0, w_t = 0, p = pa) or the path of a checkpoint .npz'))
 
     def check(self):
+        if self.dt_min > self.dt_max:
+            raise SceneError(f"transient.dt_min = {self.dt_min:g} s must be <= transient.dt_max "
+                             f"= {self.dt_max:g} s")
         if not self.dt_min <= self.dt_initial <= self.dt_max:
             raise SceneError(f"transient.dt_initial = {self.dt_initial:g} s must lie in [dt_min, "
                              f"dt_max] = [{self.dt_min:g}, {self.dt_max:g}] s")

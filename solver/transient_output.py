@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -190,8 +191,13 @@ def load_checkpoint(path: Path, problem) -> tuple[np.ndarray, np.ndarray, float,
         if not Path(path).exists():
             data = FileNotFoundError(f"transient.initial_state = {str(path)!r}: no such checkpoint")
         else:
-            with np.load(path) as f:
-                data = {k: f[k] for k in ("keys", "u", "u_t", "t", "dt")}
+            try:
+                with np.load(path) as f:
+                    data = {k: f[k] for k in ("keys", "u", "u_t", "t", "dt")}
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+                data = ValueError(f"transient.initial_state = {str(path)!r}: not a checkpoint "
+                                  f"of a transient run ({type(err).__name__}: {err}); give "
+                                  f"'rest', 'dry' or the checkpoint.npz a transient run wrote")
     data = comm.bcast(data, root=0)
     if isinstance(data, Exception):
         raise ValueError(str(data))

@@ -104,6 +104,8 @@ def test_one_and_two_ranks_agree(two_rank_run, tmp_path):
 @pytest.mark.parametrize("args, words", [
     (["--set", "analysis.kind=quasi-static"], ["analysis.kind", "steady"]),
     (["--set", "analysis.kind=transient", "--set", "transient.dt_initial=1 s"], ["transient.dt_initial"]),
+    (["--set", "analysis.kind=transient", "--set", "transient.dt_min=1 ms"],
+     ["transient.dt_min = 0.001 s must be <= transient.dt_max"]),
     (["--set", "air.slip=maybe"], ["air.slip", "pressure-dependent"]),
     (["--set", "tape.thicknes=7 um"], ["tape.thicknes", "unknown key"]),
     (["--set", "roller.land_width=3 GPa"], ["roller.land_width", "unit"]),

@@ -1,6 +1,7 @@
 """Transient runs (solver/transient.py): structural dynamics against the moving-span closed form,
 the temporal order of the generalized-alpha method, checkpoint/restart, and the pipeline."""
 import dataclasses
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -171,6 +172,32 @@ def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
     # with the checkpoint's step that was a first-order error (2.2e-3 of max |w| here); the
     # restart's first step of RESTART_STEP dt brings it to 2.5e-5
     assert diff < 1e-4 * scale
+
+
+@pytest.mark.parametrize("what, words", [
+    ("missing", ["no such checkpoint"]), ("directory", ["not a checkpoint", "Is a directory"]),
+    ("not numpy", ["not a checkpoint", "pickled data"]),
+    ("another npz", ["not a checkpoint", "KeyError", "checkpoint.npz a transient run wrote"])])
+def test_a_bad_checkpoint_is_refused_on_every_rank(span, tmp_path, what, words):
+    """transient.initial_state naming something that is not a checkpoint: a ValueError naming
+    the key on every rank (bad input, exit 2); a directory or another file was an exception on
+    rank 0 alone, while the others waited (an MPI abort, exit 4)."""
+    _, problem, _ = span
+    comm = problem.domain.comm
+    root = Path(comm.bcast(str(tmp_path), root=0))
+    path = root / ("checkpoint.npz" if what != "directory" else "a_directory")
+    if comm.rank == 0:
+        if what == "directory":
+            path.mkdir()
+        elif what == "not numpy":
+            path.write_bytes(b"\x80\x04 not a checkpoint")
+        elif what == "another npz":
+            np.savez(path, u=np.zeros(3))
+    comm.barrier()
+    with pytest.raises(ValueError) as err:
+        load_checkpoint(path, problem)
+    for word in [f"transient.initial_state = {str(path)!r}", *words]:
+        assert word in str(err.value)
 
 
 SMALL = ["--set", "tape.width=0.8 mm", "--set", "operation.tension=0.0441 N"]
