@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import difflib
+import functools
 import os
 import re
 
@@ -146,6 +147,8 @@ def _try_mumps(comm, names) -> None:
     prefixes = sorted({name[:MUMPS_NUMBER.search(name).start()]
                        for name in filter(MUMPS_NUMBER.search, names)})
     for prefix in prefixes:
+        stage = _stage()  # -log_view shows this factorisation apart from the run's
+        stage.push()
         try:
             _factorise_tiny(comm, prefix)
         except PETSc.Error as err:
@@ -155,6 +158,13 @@ def _try_mumps(comm, names) -> None:
             reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")
             raise ValueError(f"PETSc refused the MUMPS options under -{prefix} ({listed}): "
                              f"{reason}. PETSc said: {_message(err)}.") from None
+        finally:
+            stage.pop()
+
+
+@functools.cache
+def _stage() -> PETSc.Log.Stage:
+    return PETSc.Log.Stage("groovefoil: MUMPS options tried")
 
 
 def check_solver_options(comm, petsc_args=()) -> None:
