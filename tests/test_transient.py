@@ -176,7 +176,7 @@ def test_checkpoint_restart_reaches_the_same_state(span, tmp_path):
 
 @pytest.mark.parametrize("what, words", [
     ("missing", ["no such checkpoint"]), ("directory", ["not a checkpoint", "Is a directory"]),
-    ("not numpy", ["not a checkpoint", "pickled data"]),
+    ("not numpy", ["not a checkpoint", "pickle"]),  # numpy words it by version
     ("another npz", ["not a checkpoint", "KeyError", "checkpoint.npz a transient run wrote"])])
 def test_a_bad_checkpoint_is_refused_on_every_rank(span, tmp_path, what, words):
     """transient.initial_state naming something that is not a checkpoint: a ValueError naming
