@@ -314,7 +314,9 @@ def load_sweep(scene_path: str, overrides: list[str], cases: list[Case], world_s
     for case in cases:
         sweep.scene(case)
     if group_size < 1 or world_size % group_size:
-        raise ValueError(f"--group-size {group_size} must divide the {world_size} MPI ranks")
+        allowed = ", ".join(str(n) for n in range(1, world_size + 1) if world_size % n == 0)
+        raise ValueError(f"--group-size {group_size}: ranks per case, a divisor of the "
+                         f"{world_size} MPI ranks ({allowed})")
     return sweep
 
 

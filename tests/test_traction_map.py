@@ -166,7 +166,7 @@ def test_bad_grid_is_refused(tmp_path):
     proc = run([*QUICK, "--set", "roller.land_width=100 um", "--out", str(tmp_path)], ranks=1)
     assert proc.returncode == 2 and "roller.land_width is swept" in proc.stderr
     proc = run([*QUICK, "--group-size", "2", "--out", str(tmp_path)], ranks=1)
-    assert proc.returncode == 2 and "--group-size" in proc.stderr
+    assert proc.returncode == 2 and "--group-size 2: ranks per case, a divisor of the 1 MPI ranks (1)" in proc.stderr
     proc = run([*QUICK, "--rg-friction", "0", "--out", str(tmp_path)], ranks=1)
     assert proc.returncode == 2 and "friction = 0.0" in proc.stderr
     (tmp_path / "a_file").write_text("")  # an output directory that cannot be made
