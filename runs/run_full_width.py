@@ -2,7 +2,7 @@
 """Run one groovefoil scene and write its fields, cross-sections and summary.
 
     mpirun -n 2 python run_full_width.py [SCENE.toml] [--out DIR] [--set table.key=value ...]
-                                         [PETSc options, e.g. -steady_snes_monitor]
+                                         [--quiet] [PETSc options, e.g. -steady_snes_monitor]
 
 With no scene it runs the default: the Ch. 4 full-width case of Table 4.1,
 (2LL, 2LG) = (300, 500) um, T = 0.7 N, 6 m/s. Writes DIR/fields.xdmf (+ .h5) with w, h, pc and
@@ -16,7 +16,9 @@ printed, every rank stopped: solver.mpi_main).
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -91,22 +93,51 @@ def parse_args(argv):
     parser.add_argument("--out", default=None, help="output directory (default: output.directory)")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="TABLE.KEY=VALUE", help="override a scene value (repeatable)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress lines (each Newton solve's reason, iterations, time)")
     own, petsc_args = split_petsc(argv)
     return parser.parse_args(own), petsc_args
+
+
+@contextmanager
+def progress(comm, quiet: bool):
+    """Show the solves' progress (the "groovefoil" logger's INFO records: each Newton solve's
+    label, reason, iterations and time) on rank 0's stdout while in the block, unless
+    ``quiet``; the other ranks show nothing."""
+    logger = logging.getLogger("groovefoil")
+    handler = logging.StreamHandler(sys.stdout) if comm.rank == 0 and not quiet else None
+    saved = logger.level, logger.propagate
+    if handler is not None:
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
+    logger.propagate = False
+    try:
+        yield
+    finally:
+        if handler is not None:
+            logger.removeHandler(handler)
+        logger.setLevel(saved[0])
+        logger.propagate = saved[1]
 
 
 def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    comm = MPI.COMM_WORLD
+    with progress(comm, args.quiet):
+        return solve_and_write(args, petsc_args, comm)
 
+
+def solve_and_write(args, petsc_args: list[str], comm) -> int:
+    """main() after the command line: the exit status."""
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary
     from solver.petsc_check import check_solver_options
     from solver.pipeline import flying_point, solve_steady, solve_transient, summary
     from solver.scene import SceneError, load_scene
 
-    comm = MPI.COMM_WORLD
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
         scene = load_scene(args.scene, args.overrides)

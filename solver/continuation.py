@@ -16,7 +16,7 @@ from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
 from solver.nonlinear import (DRY_PREFIX, VI_PREFIX, OutOfReach, SolveInfo, SolverError,
-                              SteadySolver)
+                              SteadySolver, log)
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
@@ -195,9 +195,10 @@ def _try(problem, solver, state, rejected: list, what: str, rtol: float | None) 
     try:
         info = solver.solve(what, max_it=STEP_MAX_IT, stall=True, rtol=rtol)
         check_pressure(problem)
-    except SolverError:
+    except SolverError as err:
         rejected.append(_rejected(solver, start_try))
         _restore(problem, state)
+        log.info("  undone (%s); a shorter step follows", err.diagnosis)
         raise
     return info
 

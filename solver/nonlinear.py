@@ -5,6 +5,7 @@ Defaults live in one dict per solver kind; anything given on the command line un
 """
 from __future__ import annotations
 
+import logging
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -16,6 +17,10 @@ from petsc4py import PETSc
 
 from solver import compat
 from solver.sparsity import jacobian_matrix
+
+# Progress of the solves (each Newton solve's label, reason, iterations and time): INFO records
+# on every rank; a run script shows them by a handler on rank 0 (runs/run_full_width.progress)
+log = logging.getLogger("groovefoil")
 
 PREFIX = "steady_"
 NEWTON_DEFAULTS = {
@@ -431,6 +436,8 @@ class SteadySolver:
         reason = self.snes.getConvergedReason()
         info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
                          self.snes.getLinearSolveIterations(), wall, reused_jacobians=self.reused)
+        log.info("%s: %s after %d Newton iterations, %.2f s", what, info.reason_name,
+                 info.newton_iterations, wall)
         if info.converged and self._history:
             self._scale = max(self._scale, self._history[0])
         if reason == STALLED and self._stall:

@@ -14,7 +14,7 @@ from mpi4py import MPI
 from solver import compat, continuation, metrics, sequencing
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
-from solver.nonlinear import SolveInfo
+from solver.nonlinear import SolveInfo, log
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -34,6 +34,7 @@ def solve_steady(scene: Scene, comm) -> SteadyResult:
     start = time.perf_counter()
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
+    _log_mesh(problem)
     problem.initial_guess()
     if sequencing.applies(scene):
         info = sequencing.solve(problem, scene, say=lambda text: _say(comm, text))
@@ -41,6 +42,13 @@ def solve_steady(scene: Scene, comm) -> SteadyResult:
         info = continuation.solve(problem, scene)
     data = metrics.owned_data(problem)
     return SteadyResult(scene, domain, problem, info, data, time.perf_counter() - start)
+
+
+def _log_mesh(problem: TapeProblem) -> None:
+    log.info("mesh: %d cells, %d unknowns (%s) on %d rank(s)",
+             problem.domain.mesh.topology.index_map(2).size_global,
+             compat.petsc_vec(problem.u).getSize(), "w, p" if problem.with_air else "w",
+             problem.domain.comm.size)
 
 
 def _say(comm, text: str) -> None:
@@ -70,6 +78,7 @@ def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
     start = time.perf_counter()
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
+    _log_mesh(problem)
     settings = scene.transient
     output = TransientOutput(problem, settings, out_dir, _flying_point(domain))
     start_state = dry_state(problem, scene) if settings.initial_state == "dry" else None

@@ -18,7 +18,7 @@ from geometry import mesh_counts
 from solver import continuation
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import EXIT_CELLS, build_domain, geometry_params, wrap_exit_size
-from solver.nonlinear import OutOfReach, SolveInfo, SolverError, SteadySolver
+from solver.nonlinear import OutOfReach, SolveInfo, SolverError, SteadySolver, log
 from solver.problem import TapeProblem
 from solver.refinement import scaled_sizes
 from solver.scene import Scene, build_scene
@@ -183,6 +183,8 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
     try:
         c_problem = TapeProblem(build_domain(geometry_params(coarse), problem.domain.comm), coarse)
+        log.info("mesh sequencing: the path on a coarse mesh of %d cells, then Newton on the "
+                 "scene's", c_problem.domain.mesh.topology.index_map(2).size_global)
         c_problem.initial_guess()
         first = continuation.solve(c_problem, coarse, loose=True)
         transfer(c_problem, problem)

@@ -27,6 +27,7 @@ from petsc4py import PETSc
 
 from solver import compat, metrics
 from solver.contact import guide_recess
+from solver.nonlinear import log
 from solver.problem import LENGTH_SCALE
 
 HISTORY, SERIES, CHECKPOINT = "history.csv", "series", "checkpoint.npz"
@@ -117,6 +118,9 @@ class TransientOutput:
         if t >= self.next_output * (1 - 1e-12):
             self.write_series(t)
             self.next_output = t + self.settings.output_interval
+            rate = f", step {dt:.3g} s, max|du/dt| / max|u| {row[7]:.3g} /s" if dt > 0 else ""
+            log.info("t = %.4g s: speed %.3g and tension %.3g of the scene's, traction ratio "
+                     "%.4f, flying height %.1f nm%s", t, row[2], row[3], traction, h_f * 1e9, rate)
         if t > 0 and t >= self.next_checkpoint * (1 - 1e-12):
             save_checkpoint(self.out_dir / CHECKPOINT, self.problem, solver.u_t, t, solver.ts.getTimeStep())
             self.next_checkpoint = t + self.settings.checkpoint_interval

@@ -62,6 +62,18 @@ def test_writes_summary_with_every_key(two_rank_run):
     assert "traction ratio" in proc.stdout
 
 
+def test_progress_lines_once_from_rank_0(two_rank_run):
+    """The mesh, then each Newton solve with its reason, iterations and time, printed once on
+    2 ranks (rank 0), before the final report."""
+    _, proc = two_rank_run
+    lines = proc.stdout.splitlines()
+    mesh = [line for line in lines if line.startswith("mesh: ")]
+    dry = [line for line in lines if line.startswith("dry contact at rest: CONVERGED")]
+    assert len(mesh) == 1 and "unknowns (w) on 2 rank(s)" in mesh[0]
+    assert len(dry) == 1 and re.search(r"after \d+ Newton iterations, [\d.]+ s$", dry[0])
+    assert lines.index(dry[0]) < next(i for i, line in enumerate(lines) if line.startswith("converged:"))
+
+
 def test_fields_open_with_h5py_and_xdmf(two_rank_run):
     out, _ = two_rank_run
     tree = ET.parse(out / "fields.xdmf")
@@ -169,10 +181,11 @@ def test_petsc_options_read_at_initialisation_work_from_the_command_line(tmp_pat
     it left an empty file. A misspelt option under a solver's prefix is named at the end."""
     log = tmp_path / "log.txt"
     proc = run([*COARSE, "--out", str(tmp_path / "out"), "--set", "output.fields=false",
-                "-log_view", f":{log}", "-dry_snes_monitor", "-dry_snes_linesearch_monitr"],
+                "--quiet", "-log_view", f":{log}", "-dry_snes_monitor", "-dry_snes_linesearch_monitr"],
                ranks=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "SNES Function norm" in proc.stdout
+    assert "dry contact at rest:" not in proc.stdout  # --quiet: no progress lines
     # the misspelt one, which PETSc ignores, is named after the run; nothing else is
     warning = [line for line in proc.stderr.splitlines() if line.startswith("warning: no solver read")]
     assert len(warning) == 1 and "-dry_snes_linesearch_monitr (" in warning[0]
