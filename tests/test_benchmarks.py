@@ -146,3 +146,13 @@ def test_two_core_ceiling_pins_the_1_rank_jobs_and_reads_the_factorisations():
            "MatLUFactorNum        14 1.0 6.1340e+00 1.0 4.62e+08 1.0\n"
            "MatCholFctrNum         6 1.0 6.1464e-01 1.0 0.00e+00 0.0\n")
     assert ceiling.factor_time(log) == pytest.approx(6.1340 + 0.61464)
+
+
+def test_failure_reason_is_the_error_line_not_a_progress_line():
+    """work_precision._reason: the solver's 'error:' line, though progress lines (which say
+    CONVERGED) come first."""
+    from types import SimpleNamespace
+    proc = SimpleNamespace(stdout="mesh: 5100 cells\ndry contact at rest: CONVERGED_FNORM_RELATIVE "
+                                  "after 8 Newton iterations, 1.2 s\n",
+                           stderr="error: speed continuation stopped at 1.5 m/s\nPrimary job terminated\n")
+    assert wp._reason(proc) == "error: speed continuation stopped at 1.5 m/s"

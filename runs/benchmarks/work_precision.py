@@ -120,9 +120,10 @@ def run_one(scene, ranks, overrides, petsc, timeout) -> dict:
 
 
 def _reason(proc) -> str:
-    """The solver's own error line(s), not mpirun's abort banner."""
+    """The solver's own error line(s), not mpirun's abort banner nor the progress lines."""
     lines = [ln.strip() for ln in (proc.stderr + proc.stdout).splitlines()]
-    own = [ln for ln in lines if "converge" in ln.lower() or "error" in ln.lower()]
+    own = [ln for ln in lines if ln.startswith("error:")] or \
+        [ln for ln in lines if "converge" in ln.lower() or "error" in ln.lower()]
     own = [ln for ln in own if not ln.startswith(("Primary job", "mpirun", "prterun"))]
     return " / ".join((own or lines[-3:])[:2])[:400]
 
