@@ -67,6 +67,17 @@ def _message(err: PETSc.Error) -> str:
     return words[-1] if words else f"error code {err.ierr}"
 
 
+def _refused(what: str, prefix: str, start: str, err: PETSc.Error, tail: str = "") -> ValueError:
+    """The ValueError for PETSc's refusal ``err`` of the ``what`` under ``prefix``: the options
+    in the database whose names begin with ``start``, PETSc's reason and last words."""
+    given = PETSc.Options().getAll()
+    listed = " ".join(f"-{key} {given[key]}".rstrip() for key in sorted(given)
+                      if key.startswith(start))
+    reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")
+    return ValueError(f"PETSc refused the {what} under -{prefix} ({listed}): {reason}. "
+                      f"PETSc said: {_message(err)}.{tail}")
+
+
 def option_names(petsc_args) -> list[str]:
     """The option names, without their dash, among a command line's PETSc words."""
     return [word[1:] for word in petsc_args if re.match(r"-[A-Za-z]", word)]
@@ -152,12 +163,7 @@ def _try_mumps(comm, names) -> None:
         try:
             _factorise_tiny(comm, prefix)
         except PETSc.Error as err:
-            given = PETSc.Options().getAll()
-            listed = " ".join(f"-{key} {given[key]}".rstrip() for key in sorted(given)
-                              if key.startswith(prefix + "mat_mumps_"))
-            reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")
-            raise ValueError(f"PETSc refused the MUMPS options under -{prefix} ({listed}): "
-                             f"{reason}. PETSc said: {_message(err)}.") from None
+            raise _refused("MUMPS options", prefix, prefix + "mat_mumps_", err) from None
         finally:
             stage.pop()
 
@@ -176,17 +182,13 @@ def check_solver_options(comm, petsc_args=()) -> None:
     _try_mumps(comm, names)
     given = PETSc.Options().getAll()
     for prefix, outer in SOLVERS:
-        mine = sorted(key for key in given if key.startswith(prefix))
-        if not mine:
+        if not any(key.startswith(prefix) for key in given):
             continue
         try:
             _read(comm, prefix, outer)
         except PETSc.Error as err:
-            listed = " ".join(f"-{key} {given[key]}".rstrip() for key in mine)
-            reason = REASONS.get(err.ierr, f"PETSc error {err.ierr}")
-            raise ValueError(f"PETSc refused the options under -{prefix} ({listed}): {reason}. "
-                             f"PETSc said: {_message(err)}. Add -help to see what each option "
-                             f"takes.") from None
+            raise _refused("options", prefix, prefix, err,
+                           " Add -help to see what each option takes.") from None
 
 
 def _petsc_library():
