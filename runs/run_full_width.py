@@ -172,12 +172,17 @@ def solve_and_write(args, petsc_args: list[str], comm) -> int:
 
 
 def warn_unread(petsc_args: list[str], comm, say) -> None:
-    """Name the command line's options under a solver's prefix that nothing read, which PETSc
-    ignores without a word: a misspelt name (solver.petsc_check has read every prefix's
-    options once before the run, so an option of a solver the run did not make counts as
-    read)."""
-    from solver.petsc_check import unread_options
-    unread = unread_options(petsc_args, comm)
+    """Name the command line's options under a solver's prefix that reached nothing, which
+    PETSc ignores without a word: those of a solver the run did not make (solver.petsc_check
+    read every prefix's options once before the run, so PETSc counts them as read), then the
+    misspelt names."""
+    from solver.petsc_check import ROLES, unmade_options, unread_options
+    unmade = unmade_options(petsc_args, comm)
+    for prefix, names in unmade.items():
+        say("warning: no solver read " + " ".join(f"-{name}" for name in names) + ": this run "
+            f"made no solver under -{prefix} ({ROLES[prefix]})", file=sys.stderr)
+    unread = [name for name in unread_options(petsc_args, comm)
+              if not name.startswith(tuple(unmade))]
     if unread:
         say("warning: no solver read " + " ".join(f"-{name}" for name in unread) + " (misspelt? "
             "-help lists the options each solver reads)", file=sys.stderr)

@@ -5,6 +5,7 @@ Defaults live in one dict per solver kind; anything given on the command line un
 """
 from __future__ import annotations
 
+import collections
 import logging
 import time
 from contextlib import contextmanager
@@ -151,6 +152,9 @@ def set_default_options(prefix: str, defaults: dict) -> list[str]:
 # (PETSc 3.18 holds 512 options; the test suite reached that), and a later solver under the same
 # prefix gets its own defaults (its rtol, its step bounds) instead of the last one's.
 _HELD_DEFAULTS: dict[str, list] = {}
+# How many solvers each prefix has had in this process: an option under a prefix no solver was
+# made for reached nothing, which solver.petsc_check.unmade_options tells after a run.
+MADE: collections.Counter = collections.Counter()
 
 
 def hold_default_options(prefix: str, defaults: dict) -> None:
@@ -207,6 +211,7 @@ def holding_default_options(prefix: str, defaults: dict):
     except BaseException:
         release_default_options(prefix)
         raise
+    MADE[prefix] += 1
 
 
 def lift(b, jacobians, bcs, x, work) -> None:

@@ -12,7 +12,9 @@ Every SNES, KSP, PC and TS groovefoil makes has one of the prefixes in SOLVERS, 
 theirs given with no prefix (``-snes_monitor``) or another one (``-stedy_snes_monitor``) reaches
 nothing: it is refused too, with the prefixes it could go under. A misspelt name under a right
 prefix (``-steady_snes_monitr``) PETSc cannot tell from one read later; ``unread_options``
-lists, after a run, the options under a solver's prefix that no solver read.
+lists, after a run, the options under a solver's prefix that no solver read, and
+``unmade_options`` those under a prefix the run made no solver for (``-rigid_snes_monitor`` on
+a scene with the asperity law), which the check before the run counts as read.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ import re
 
 from petsc4py import PETSc
 
-from solver.nonlinear import DRY_PREFIX, VI_PREFIX
+from solver.nonlinear import DRY_PREFIX, MADE, VI_PREFIX
 from solver.nonlinear import PREFIX as STEADY_PREFIX
 from solver.transient import PREFIX as TRANSIENT_PREFIX
 from solver.transient import own_options
@@ -212,3 +214,13 @@ def unread_options(petsc_args, comm, prefixes=PREFIXES) -> list[str]:
               and not used.value for name in names]
     ranks = comm.allgather(unread)
     return [name for i, name in enumerate(names) if all(flags[i] for flags in ranks)]
+
+
+def unmade_options(petsc_args, comm, prefixes=PREFIXES) -> dict[str, list[str]]:
+    """{prefix: the options of ``petsc_args`` under it} for each of ``prefixes`` under which
+    no rank of ``comm`` has made a solver in this process (collective), in ``prefixes``' order."""
+    made = set().union(*comm.allgather({prefix for prefix in prefixes if MADE[prefix]}))
+    names = option_names(petsc_args)
+    unmade = {prefix: [name for name in names if name.startswith(prefix)]
+              for prefix in prefixes if prefix not in made}
+    return {prefix: found for prefix, found in unmade.items() if found}

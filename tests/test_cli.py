@@ -178,18 +178,24 @@ def test_failed_solve_writes_no_results(tmp_path):
 def test_petsc_options_read_at_initialisation_work_from_the_command_line(tmp_path):
     """-log_view :FILE (an option PETSc reads only when it starts) writes its log on 2 ranks,
     beside an ordinary prefixed option; put into the options database after PETSc had started,
-    it left an empty file. A misspelt option under a solver's prefix is named at the end."""
+    it left an empty file. A misspelt option under a solver's prefix is named at the end, and
+    so are those of solvers the run did not make (a scene at rest makes the dry_ one alone)."""
     log = tmp_path / "log.txt"
     proc = run([*COARSE, "--out", str(tmp_path / "out"), "--set", "output.fields=false",
-                "--quiet", "-log_view", f":{log}", "-dry_snes_monitor", "-dry_snes_linesearch_monitr"],
-               ranks=2)
+                "--quiet", "-log_view", f":{log}", "-dry_snes_monitor", "-dry_snes_linesearch_monitr",
+                "-steady_snes_monitor", "-rigid_ksp_view"], ranks=2)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "SNES Function norm" in proc.stdout
     assert "dry contact at rest:" not in proc.stdout  # --quiet: no progress lines
-    # the misspelt one, which PETSc ignores, is named after the run; nothing else is
+    # what PETSc ignores is named after the run, once each; nothing else is
     warning = [line for line in proc.stderr.splitlines() if line.startswith("warning: no solver read")]
-    assert len(warning) == 1 and "-dry_snes_linesearch_monitr (" in warning[0]
-    assert "-dry_snes_monitor" not in warning[0] and "log_view" not in warning[0]
+    assert warning == [
+        "warning: no solver read -steady_snes_monitor: this run made no solver under -steady_ "
+        "(the steady solve)",
+        "warning: no solver read -rigid_ksp_view: this run made no solver under -rigid_ "
+        "(the rigid model's VI)",
+        "warning: no solver read -dry_snes_linesearch_monitr (misspelt? -help lists the options "
+        "each solver reads)"]
     text = log.read_text()
     assert "SNESSolve" in text
     assert re.search(r"with 2 (MPI )?process", text)  # PETSc 3.18: processors, 3.22: MPI processes

@@ -179,6 +179,39 @@ def test_unread_options_are_the_misspelt_ones_under_a_solvers_prefix():
             opts.delValue(name)
 
 
+def test_unmade_options_are_those_under_a_prefix_no_rank_made_a_solver_for(monkeypatch):
+    """Options under a prefix that no rank made a solver for are listed by prefix, on every rank
+    alike; a prefix one rank made a solver for is not (the sweeps' groups make different ones)."""
+    from solver import nonlinear
+    from solver.petsc_check import unmade_options
+    comm = MPI.COMM_WORLD
+    for prefix in ("steady_", "dry_", "rigid_", "transient_"):
+        monkeypatch.setitem(nonlinear.MADE, prefix, 0)
+    monkeypatch.setitem(nonlinear.MADE, "dry_", 1)
+    if comm.rank == comm.size - 1:
+        monkeypatch.setitem(nonlinear.MADE, "rigid_", 1)  # on one rank only
+    args = ["-rigid_snes_monitor", "-steady_ksp_view", "-transient_ts_max_steps", "3",
+            "-steady_snes_monitor", "-dry_snes_monitor", "-options_left"]
+    assert unmade_options(args, comm) == {
+        "steady_": ["steady_ksp_view", "steady_snes_monitor"],
+        "transient_": ["transient_ts_max_steps"]}
+
+
+def test_a_made_solver_is_counted_under_its_prefix(monkeypatch):
+    """A solver constructed under a prefix counts as made there; one whose constructor fails
+    does not."""
+    from solver import nonlinear
+    monkeypatch.setitem(nonlinear.MADE, "madetest_", 0)
+    with nonlinear.holding_default_options("madetest_", {"snes_max_it": 3}):
+        pass
+    assert nonlinear.MADE["madetest_"] == 1
+    with pytest.raises(RuntimeError):
+        with nonlinear.holding_default_options("madetest_", {"snes_max_it": 3}):
+            raise RuntimeError("the constructor fails")
+    assert nonlinear.MADE["madetest_"] == 1
+    nonlinear.release_default_options("madetest_")
+
+
 @pytest.mark.parametrize("kind", ["steady", "transient"])
 def test_a_solver_whose_constructor_fails_holds_nothing(kind, monkeypatch):
     """A constructor that raises after taking its prefix's defaults (here: the Jacobian's matrix
