@@ -1,8 +1,15 @@
-"""Every difference between dolfinx 0.5.2 (Debian 12) and 0.9.0 (Debian 13), and nothing else.
+"""Every difference between dolfinx 0.5.2 (Debian 12) and 0.9.0 (Debian 13), and the stacks
+that come with them, and nothing else.
 
 The rest of the code is written against the 0.9 API and calls these shims where 0.5.2 differs.
+On Debian 12, FFCx 0.5 builds each new form with distutils, whose progress setuptools (66, in a
+venv) logs on the root logger at INFO, to the stderr handler FFCx's import installs: a fresh
+machine's first run printed 68 lines of 'INFO:root:x86_64-linux-gnu-gcc ...' (FFCx captures
+stdout only). Importing this module drops those records (QuietBuild); Debian 13 prints none.
 """
 from __future__ import annotations
+
+import logging
 
 import dolfinx
 import numpy as np
@@ -10,6 +17,19 @@ from dolfinx import fem, geometry
 from dolfinx import mesh as dmesh
 
 DOLFINX_VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
+
+
+class QuietBuild(logging.Filter):
+    """Drops what distutils logs on the root logger below WARNING (its build progress); its
+    warnings and errors, and every other record, pass."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.name == "root" and record.levelno < logging.WARNING
+                    and "distutils" in record.pathname)
+
+
+if not any(isinstance(f, QuietBuild) for f in logging.getLogger().filters):
+    logging.getLogger().addFilter(QuietBuild())
 
 
 def functionspace(mesh, family: str, degree: int, shape: tuple[int, ...] | None = None):
