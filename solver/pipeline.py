@@ -231,12 +231,17 @@ def _peak_rss_mb(comm, op) -> float:
 
 def _closed_form(scene: Scene) -> dict | None:
     """The Ch. 3 closed form of the same roller (what interior lands approach at speed 0 with
-    rigid contact); None for a smooth roller."""
+    rigid contact); None for a smooth roller, {"unavailable": why} where the closed form
+    cannot be evaluated (a land-groove cell narrower than about 0.01 of the bending length,
+    a thick web on a large roller: a comparison lost, not the solve)."""
     if not scene.roller.grooved:
         return None
     t, r = scene.tape, scene.roller
-    exact = dry_contact(t.youngs_modulus, t.poisson_ratio, t.thickness, r.radius,
-                        scene.operation.tension, t.width, r.land_width, r.groove_width)
+    try:
+        exact = dry_contact(t.youngs_modulus, t.poisson_ratio, t.thickness, r.radius,
+                            scene.operation.tension, t.width, r.land_width, r.groove_width)
+    except RuntimeError as err:
+        return {"unavailable": str(err)}
     return {"state": exact.state, "land_line_load_N_per_m": exact.land_line_load,
             "corner_force_N_per_m": exact.corner_force, "inner_force_N_per_m": exact.inner_force,
             "half_patch_width_m": exact.half_patch_width}

@@ -305,6 +305,11 @@ TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Anal
                                      Transient, Output)}
 
 
+# The shell model (Kirchhoff: bending D, hoop stiffness E c / R^2 in the wrap) holds for a tape
+# thin against the roller; R / c >= 20 is the classical thin-shell bound. The scenes of the text
+# have R / c of about 1100-1200, a 250 um web on a 5 mm roller 20.
+THIN_SHELL_RATIO = 20.0
+
 @dataclass(frozen=True)
 class Scene:
     """A complete, validated scene (all values SI)."""
@@ -332,6 +337,10 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
+        if t.thickness > r.radius / THIN_SHELL_RATIO:
+            raise SceneError(f"tape.thickness = {t.thickness:g} m must be <= roller.radius / "
+                             f"{THIN_SHELL_RATIO:g} = {r.radius / THIN_SHELL_RATIO:g} m: the tape is "
+                             "a thin (Kirchhoff) shell on the roller, its hoop stiffness E c / R^2")
         object.__setattr__(self, "roller", dataclasses.replace(r, wrap_start=start, wrap_end=end))
         if self.operation.roller_speed is None:  # no slip: the roller turns with the tape
             operation = dataclasses.replace(self.operation, roller_speed=self.operation.tape_speed)

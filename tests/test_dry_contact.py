@@ -84,3 +84,17 @@ def test_single_land_cell_states(land_bar, groove_bar, state):
     x_centre = 0.5 * (scene.roller.wrap_start + scene.roller.wrap_end)
     pattern = metrics.contact_pattern(result.problem, result.data, 0, x_centre)
     assert pattern.corners and pattern.state == state, (pattern, exact)
+
+
+def test_summary_says_where_the_closed_form_cannot_be_evaluated():
+    """A 1 mm board on a 100 mm roller with 50 um lands and grooves: the cell is 0.003 of the
+    bending length, too narrow for the closed form's round-off. The summary's comparison says
+    so instead of the run ending in a traceback after its solve (exit 4, no summary)."""
+    from solver.pipeline import _closed_form
+    scene = load_scene(None, ["tape.thickness=1 mm", "roller.radius=100 mm",
+                              "roller.land_width=50 um", "roller.groove_width=50 um"])
+    with pytest.raises(RuntimeError, match="too narrow"):
+        closed_form(scene)
+    assert set(_closed_form(scene)) == {"unavailable"}
+    assert "too narrow for the closed form" in _closed_form(scene)["unavailable"]
+    assert _closed_form(dry_scene(300, 500))["state"] in (1, 2, 3)

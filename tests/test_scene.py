@@ -315,6 +315,11 @@ ERROR_CASES = {
     "wrap_end > length": (*S("roller.wrap_end=8 mm"), "roller.wrap_end", "0.008", "tape.length"),
     "wrap_end past shorter span": (*S("tape.length=6 mm", "roller.wrap_end=6.5 mm"),
                                    "roller.wrap_end", "0.0065", "0.006"),
+    # thin shell
+    "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
+                                      "roller.radius / 20", "0.000375", "thin"),
+    "thin-shell bound with the radius": (*S("tape.thickness=300 um", "roller.radius=5 mm"),
+                                         "tape.thickness", "0.0003", "0.00025"),
     # pattern
     "pattern wider than tape": (*S("roller.land_width=10 mm", "roller.groove_width=5 mm"),
                                 "roller.land_width", "roller.groove_width", "0.015", "tape.width"),
@@ -341,6 +346,12 @@ def test_refused_with_key_and_value(data, overrides, fragments):
 
 def test_scene_error_is_a_value_error():
     assert issubclass(SceneError, ValueError)
+
+
+def test_thin_shell_bound_itself_is_accepted():
+    """R / c = 20 exactly (a 250 um web on a 5 mm roller) is a thin shell still."""
+    scene = load_scene(None, ["tape.thickness=250 um", "roller.radius=5 mm"])
+    assert scene.roller.radius / scene.tape.thickness == pytest.approx(20.0)
 
 
 def test_smooth_roller_skips_pattern_width_check():
