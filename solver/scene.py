@@ -309,6 +309,10 @@ TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Anal
 # thin against the roller; R / c >= 20 is the classical thin-shell bound. The scenes of the text
 # have R / c of about 1100-1200, a 250 um web on a 5 mm roller 20.
 THIN_SHELL_RATIO = 20.0
+# The tape is linearly elastic: its tension strains it by T / (E c Ly), 1.6e-3 on the default
+# scene; 5 % is past the yield strain of the tapes' and webs' polymers (PET, PEN: 1-4 %). A
+# tension typed in the wrong unit (700 for 0.7 N) strains a 7 um tape by 1.6.
+MAX_TENSION_STRAIN = 0.05
 
 @dataclass(frozen=True)
 class Scene:
@@ -337,6 +341,13 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
+        strain = self.operation.tension / (t.youngs_modulus * t.thickness * t.width)
+        if strain > MAX_TENSION_STRAIN:
+            raise SceneError(f"operation.tension = {self.operation.tension:g} N stretches the tape "
+                             f"by T / (E c Ly) = {strain:.3g}: must be <= {MAX_TENSION_STRAIN:g} "
+                             f"(T <= {MAX_TENSION_STRAIN * t.youngs_modulus * t.thickness * t.width:.3g} N"
+                             " for this tape), where the tape is linearly elastic; bare numbers "
+                             "are SI (N)")
         if t.thickness > r.radius / THIN_SHELL_RATIO:
             raise SceneError(f"tape.thickness = {t.thickness:g} m must be <= roller.radius / "
                              f"{THIN_SHELL_RATIO:g} = {r.radius / THIN_SHELL_RATIO:g} m: the tape is "

@@ -315,6 +315,12 @@ ERROR_CASES = {
     "wrap_end > length": (*S("roller.wrap_end=8 mm"), "roller.wrap_end", "0.008", "tape.length"),
     "wrap_end past shorter span": (*S("tape.length=6 mm", "roller.wrap_end=6.5 mm"),
                                    "roller.wrap_end", "0.0065", "0.006"),
+    # linear elastic tension
+    "tension in the wrong unit": (*S("operation.tension=700"), "operation.tension", "700",
+                                  "1.57", "0.05", "22.2 N", "SI"),
+    "tension on a thin tape": (*S("operation.tension=30 N", "tape.thickness=3 um",
+                                  "tape.youngs_modulus=9 GPa"), "operation.tension", "30",
+                               "0.0875", "17.1 N"),
     # thin shell
     "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
                                       "roller.radius / 20", "0.000375", "thin"),
