@@ -341,13 +341,7 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
-        strain = self.operation.tension / (t.youngs_modulus * t.thickness * t.width)
-        if strain > MAX_TENSION_STRAIN:
-            raise SceneError(f"operation.tension = {self.operation.tension:g} N stretches the tape "
-                             f"by T / (E c Ly) = {strain:.3g}: must be <= {MAX_TENSION_STRAIN:g} "
-                             f"(T <= {MAX_TENSION_STRAIN * t.youngs_modulus * t.thickness * t.width:.3g} N"
-                             " for this tape), where the tape is linearly elastic; bare numbers "
-                             "are SI (N)")
+        self._check_tension()
         if t.thickness > r.radius / THIN_SHELL_RATIO:
             raise SceneError(f"tape.thickness = {t.thickness:g} m must be <= roller.radius / "
                              f"{THIN_SHELL_RATIO:g} = {r.radius / THIN_SHELL_RATIO:g} m: the tape is "
@@ -356,6 +350,24 @@ class Scene:
         if self.operation.roller_speed is None:  # no slip: the roller turns with the tape
             operation = dataclasses.replace(self.operation, roller_speed=self.operation.tape_speed)
             object.__setattr__(self, "operation", operation)
+
+    def _check_tension(self) -> None:
+        """The tension, and a transient run's peak of it, strain the tape by at most
+        MAX_TENSION_STRAIN."""
+        t, tension = self.tape, self.operation.tension
+        allowed = MAX_TENSION_STRAIN * t.youngs_modulus * t.thickness * t.width
+        peak = max((f for _, f in self.transient.tension_points), default=1.0)
+        if self.analysis.kind == "transient" and tension * peak > allowed >= tension:
+            raise SceneError(f"transient.tension_schedule = {self.transient.tension_schedule!r} "
+                             f"takes the tension to {peak:g} x {tension:g} N, which stretches the "
+                             f"tape by T / (E c Ly) = {tension * peak / (allowed / MAX_TENSION_STRAIN):.3g}"
+                             f": must be <= {MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this "
+                             "tape), where the tape is linearly elastic")
+        if tension > allowed:
+            raise SceneError(f"operation.tension = {tension:g} N stretches the tape by T / (E c Ly) "
+                             f"= {tension / (allowed / MAX_TENSION_STRAIN):.3g}: must be <= "
+                             f"{MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this tape), where the "
+                             "tape is linearly elastic; bare numbers are SI (N)")
 
     @property
     def tension_per_width(self) -> float:

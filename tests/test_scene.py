@@ -321,6 +321,9 @@ ERROR_CASES = {
     "tension on a thin tape": (*S("operation.tension=30 N", "tape.thickness=3 um",
                                   "tape.youngs_modulus=9 GPa"), "operation.tension", "30",
                                "0.0875", "17.1 N"),
+    "tension schedule past 5 %": (*S("analysis.kind=transient", "operation.tension=10 N",
+                                     "transient.tension_schedule=0 ms: 1, 1 ms: 3"),
+                                  "transient.tension_schedule", "3 x 10 N", "0.0675", "22.2 N"),
     # thin shell
     "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
                                       "roller.radius / 20", "0.000375", "thin"),
@@ -352,6 +355,12 @@ def test_refused_with_key_and_value(data, overrides, fragments):
 
 def test_scene_error_is_a_value_error():
     assert issubclass(SceneError, ValueError)
+
+
+def test_a_steady_scene_ignores_the_tension_schedule():
+    """The schedule is the transient run's; a steady scene does not apply it."""
+    scene = load_scene(None, ["operation.tension=10 N", "transient.tension_schedule=0 ms: 1, 1 ms: 3"])
+    assert scene.operation.tension == 10.0
 
 
 def test_thin_shell_bound_itself_is_accepted():
