@@ -13,6 +13,7 @@ three quarters of the span: ``wrap_start = length / 4``, ``wrap_end = 3 length /
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -336,6 +337,10 @@ class Scene:
         if end >= t.length:
             raise SceneError(f"roller.wrap_end = {end:g} m must be < tape.length = {t.length:g} m "
                              "(the wrap must lie inside the span)")
+        if end - start > 2 * math.pi * r.radius:
+            raise SceneError(f"roller.wrap_end - roller.wrap_start = {end - start:g} m wraps the tape "
+                             f"{(end - start) / r.radius:.3g} rad round a roller of radius "
+                             f"{r.radius:g} m: must be <= 2 pi (one turn)")
         if r.grooved and r.land_width + r.groove_width > t.width:
             raise SceneError(f"roller.land_width + roller.groove_width = "
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")

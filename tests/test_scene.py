@@ -329,6 +329,8 @@ ERROR_CASES = {
                                       "roller.radius / 20", "0.000375", "thin"),
     "thin-shell bound with the radius": (*S("tape.thickness=300 um", "roller.radius=5 mm"),
                                          "tape.thickness", "0.0003", "0.00025"),
+    "wrap of more than a turn": (*S("roller.radius=0.5 mm", "tape.thickness=6 um"),
+                                 "roller.wrap_end - roller.wrap_start", "0.00355", "7.1 rad", "2 pi"),
     # pattern
     "pattern wider than tape": (*S("roller.land_width=10 mm", "roller.groove_width=5 mm"),
                                 "roller.land_width", "roller.groove_width", "0.015", "tape.width"),
