@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -56,12 +57,13 @@ def petsc_options(petsc_args: list[str]) -> None:
 
 
 def comma_numbers(text: str) -> list[float]:
-    """argparse type of the sweep scripts' grid lists: comma-separated positive numbers."""
+    """argparse type of the sweep scripts' grid lists: comma-separated positive numbers (an
+    empty entry, "1,,2", is refused as a slip, as are nan and inf)."""
     try:
-        values = [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
-    if not values or min(values) <= 0:
+    if not all(math.isfinite(v) and v > 0 for v in values):
         raise argparse.ArgumentTypeError(f"{text!r}: expected positive numbers")
     return values
 

@@ -214,3 +214,24 @@ def test_one_and_two_ranks_agree_with_air(tmp_path):
     assert one["scene"]["operation"]["tape_speed"] == 6.0 and one["mesh"]["dofs"]["p"] > 0
     for key in ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre"):
         assert one[key] == pytest.approx(two[key], rel=1e-6), key
+
+
+@pytest.mark.parametrize("text, values", [("300", [300.0]), ("1, 2.5,1e1", [1.0, 2.5, 10.0])])
+def test_grid_lists_read_comma_separated_positive_numbers(text, values):
+    sys.path.insert(0, str(SCRIPT.parent))
+    from run_full_width import comma_numbers
+    assert comma_numbers(text) == values
+
+
+@pytest.mark.parametrize("text, words", [
+    ("1,,2", "comma-separated"), ("1,", "comma-separated"), ("", "comma-separated"),
+    ("abc", "comma-separated"), ("1,nan", "positive"), ("inf", "positive"), ("0,1", "positive"),
+    ("-1", "positive")])
+def test_grid_lists_refuse_empty_entries_and_non_finite_numbers(text, words):
+    """A slip in a sweep's grid (an empty entry, nan) is refused, not read as a shorter grid or
+    left to the scene's check under another name."""
+    import argparse
+    sys.path.insert(0, str(SCRIPT.parent))
+    from run_full_width import comma_numbers
+    with pytest.raises(argparse.ArgumentTypeError, match=words):
+        comma_numbers(text)
