@@ -64,8 +64,8 @@ def parse_schedule(name: str, text: str) -> tuple[tuple[float, float], ...]:
     times = [t for t, _ in points]
     if times[0] < 0 or any(b <= a for a, b in zip(times, times[1:])):
         raise SceneError(f"{name} = {text!r}: times must start at >= 0 s and increase")
-    if any(f < 0 for _, f in points):
-        raise SceneError(f"{name} = {text!r}: fractions must be >= 0")
+    if not all(math.isfinite(f) and f >= 0 for _, f in points):
+        raise SceneError(f"{name} = {text!r}: fractions must be finite and >= 0")
     return tuple(points)
 
 
@@ -167,13 +167,16 @@ class Roller(_Params):
     wrap_end: float | None = _q(None, "length", gt=0, optional=True, doc="L2 [m]; default 3Lx/4")
 
 
+MAX_SPEED = 50.0  # [m/s], for the tape and the roller, a transient schedule's peak included
+
+
 @dataclass(frozen=True)
 class Operation(_Params):
     """Tension and speeds."""
     table = "operation"
     tension: float = _q(0.7, "force", gt=0, doc="T [N]")
-    tape_speed: float = _q(6.0, "speed", ge=0, le=50.0, doc="Vt [m/s]")
-    roller_speed: float | None = _q(None, "speed", ge=0, le=50.0, optional=True,
+    tape_speed: float = _q(6.0, "speed", ge=0, le=MAX_SPEED, doc="Vt [m/s]")
+    roller_speed: float | None = _q(None, "speed", ge=0, le=MAX_SPEED, optional=True,
                                     doc="Vr [m/s]; default = tape_speed (no slip)")
 
 
@@ -347,6 +350,7 @@ class Scene:
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
         self._check_tension()
+        self._check_peak_speed()
         if t.thickness > r.radius / THIN_SHELL_RATIO:
             raise SceneError(f"tape.thickness = {t.thickness:g} m must be <= roller.radius / "
                              f"{THIN_SHELL_RATIO:g} = {r.radius / THIN_SHELL_RATIO:g} m: the tape is "
@@ -373,6 +377,16 @@ class Scene:
                              f"= {tension / (allowed / MAX_TENSION_STRAIN):.3g}: must be <= "
                              f"{MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this tape), where the "
                              "tape is linearly elastic; bare numbers are SI (N)")
+
+    def _check_peak_speed(self) -> None:
+        """A transient run's speed schedule keeps both speeds within MAX_SPEED."""
+        peak = max((f for _, f in self.transient.speed_points), default=1.0)
+        o = self.operation
+        fastest = max(o.tape_speed, o.tape_speed if o.roller_speed is None else o.roller_speed)
+        if self.analysis.kind == "transient" and fastest * peak > MAX_SPEED:
+            raise SceneError(f"transient.speed_schedule = {self.transient.speed_schedule!r} takes "
+                             f"the speeds to {peak:g} x {fastest:g} m/s: must stay <= "
+                             f"{MAX_SPEED:g} m/s, as operation.tape_speed and roller_speed")
 
     @property
     def tension_per_width(self) -> float:

@@ -324,6 +324,13 @@ ERROR_CASES = {
     "tension schedule past 5 %": (*S("analysis.kind=transient", "operation.tension=10 N",
                                      "transient.tension_schedule=0 ms: 1, 1 ms: 3"),
                                   "transient.tension_schedule", "3 x 10 N", "0.0675", "22.2 N"),
+    "speed schedule past 50 m/s": (*S("analysis.kind=transient",
+                                      "transient.speed_schedule=0 ms: 0, 1 ms: 10"),
+                                   "transient.speed_schedule", "10 x 6 m/s", "<= 50 m/s"),
+    "speed schedule nan": (*S("transient.speed_schedule=0 ms: nan"), "transient.speed_schedule",
+                           "finite"),
+    "tension schedule inf": (*S("transient.tension_schedule=0 ms: 1, 1 ms: inf"),
+                             "transient.tension_schedule", "finite"),
     # thin shell
     "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
                                       "roller.radius / 20", "0.000375", "thin"),
