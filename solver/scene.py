@@ -318,6 +318,7 @@ THIN_SHELL_RATIO = 20.0
 # tension typed in the wrong unit (700 for 0.7 N) strains a 7 um tape by 1.6.
 MAX_TENSION_STRAIN = 0.05
 
+
 @dataclass(frozen=True)
 class Scene:
     """A complete, validated scene (all values SI)."""
