@@ -50,7 +50,7 @@ import sys
 import time
 from pathlib import Path
 
-from run_full_width import petsc_options, split_petsc, warn_unread
+from run_full_width import comma_numbers, petsc_options, split_petsc, warn_unread
 
 HERE = Path(__file__).resolve().parent
 GEOMETRIES = ("50_50", "50_450", "600_50")
@@ -59,18 +59,13 @@ DOMAINS = ("single-land", "full-width")
 RECORD = "cell_vs_full_width.json"
 
 
-def _list(kind, allowed=None):
+def _choices(allowed):
+    """argparse type: a comma-separated list of names from ``allowed`` (an empty entry is refused
+    as a slip, as run_full_width.comma_numbers does for the speeds)."""
     def parse(text: str):
-        values = [v.strip() for v in text.split(",") if v.strip()]
-        try:
-            values = [kind(v) for v in values]
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r}: expected a comma-separated list") from None
-        bad = [v for v in values if (allowed is not None and v not in allowed)
-               or (kind is float and v <= 0)]
-        if not values or bad:
-            what = f"one of {', '.join(allowed)}" if allowed else "positive numbers"
-            raise argparse.ArgumentTypeError(f"{text!r}: expected {what}")
+        values = [v.strip() for v in text.split(",")]
+        if any(v not in allowed for v in values):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(allowed)}")
         return values
     return parse
 
@@ -78,10 +73,10 @@ def _list(kind, allowed=None):
 def parse_args(argv: list[str]):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--geometries", type=_list(str, GEOMETRIES), default=list(GEOMETRIES),
+    parser.add_argument("--geometries", type=_choices(GEOMETRIES), default=list(GEOMETRIES),
                         help="comma list of 2LL_2LG [um] (scenes runs/ch4_single_land_*.toml)")
-    parser.add_argument("--speeds", type=_list(float), default=list(SPEEDS), help="comma list [m/s]")
-    parser.add_argument("--domains", type=_list(str, DOMAINS), default=list(DOMAINS),
+    parser.add_argument("--speeds", type=comma_numbers, default=list(SPEEDS), help="comma list [m/s]")
+    parser.add_argument("--domains", type=_choices(DOMAINS), default=list(DOMAINS),
                         help="which to solve (the table pairs what the record holds)")
     parser.add_argument("--out", default="results/cell_vs_full_width", help="record directory")
     parser.add_argument("--set", dest="overrides", action="append", default=[],

@@ -86,6 +86,9 @@ def test_rerun_skips_the_solves_on_record(record):
 @pytest.mark.parametrize("args, message", [
     (["--geometries", "60_60"], "expected one of 50_50, 50_450, 600_50"),
     (["--speeds", "-1"], "expected positive numbers"),
+    (["--speeds", "0.5,,2"], "expected comma-separated numbers"),
+    (["--speeds", "nan"], "expected positive numbers"),
+    (["--domains", "single-land,"], "expected one of single-land, full-width"),
     (["--set", "analysis.domain=full-width"], "is set by the script"),
     (["--set", "tape.width=-1 mm"], "tape.width"),
 ])
