@@ -469,9 +469,10 @@ def build_scene(data: dict[str, dict[str, Any]], overrides: list[str] = ()) -> S
 
 def read_scene_file(path: str | Path) -> dict:
     """The tables of a TOML scene file; SceneError if it is missing, cannot be read (a
-    directory, not text) or is not valid TOML."""
+    directory, not text) or is not valid TOML. Read as UTF-8 whatever the locale (TOML's
+    encoding), a byte-order mark at the start (Windows editors write one) skipped."""
     try:
-        return tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise SceneError(f"scene file {str(path)!r} does not exist") from None
     except tomllib.TOMLDecodeError as err:

@@ -451,6 +451,23 @@ def test_load_file_with_units_and_bare_numbers(tmp_path):
         assert s.air == Scene().air and s.numerics == Scene().numerics  # untouched tables: defaults
 
 
+@pytest.mark.parametrize("bom", [b"", b"\xef\xbb\xbf"])
+def test_scene_file_is_utf8_whatever_the_locale_with_or_without_a_bom(tmp_path, bom):
+    """TOML is UTF-8: "µm" reads under any locale, and a byte-order mark (Windows editors write
+    one) was 'not valid TOML: Invalid statement (at line 1, column 1)'."""
+    import subprocess
+    import sys
+    path = tmp_path / "scene.toml"
+    path.write_bytes(bom + '[tape]\nthickness = "6.4 µm"\n'.encode("utf-8"))
+    assert load_scene(path).tape.thickness == 6.4e-6
+    code = ("import sys; from solver.scene import load_scene; "
+            f"sys.exit(0 if load_scene({str(path)!r}).tape.thickness == 6.4e-6 else 1)")
+    env = {"LC_ALL": "C", "LANG": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0",
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1]), "PATH": "/usr/bin:/bin"}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_empty_file_is_the_default_scene(tmp_path):
     path = tmp_path / "empty.toml"
     path.write_text("# nothing\n")
