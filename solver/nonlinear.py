@@ -451,13 +451,26 @@ class SteadySolver:
                    f"{h[-1]:.3g} over the last {STALL_WINDOW} of {info.newton_iterations} Newton "
                    f"iterations (less than a factor {1 / STALL_FACTOR:g}).")
             raise SolverError(
-                f"{why} Try -{self.prefix}snes_monitor to watch it, or a finer mesh at the land "
-                f"edges (numerics.h_land_edge) and the wrap lines.", why)
+                f"{why}{self._penalty_hint()} Try -{self.prefix}snes_monitor to watch it, or a "
+                f"finer mesh at the land edges (numerics.h_land_edge) and the wrap lines.", why)
         if not info.converged:
             why = (f"{what} did not converge: SNES reason {reason} ({info.reason_name}) after "
                    f"{info.newton_iterations} Newton iterations.{self._linear_failure()}")
             raise SolverError(
-                f"{why} Try -{self.prefix}snes_monitor to watch it, more iterations "
-                f"(numerics.max_it), a stiffer contact.compliance, or a finer mesh at the land "
-                f"edges (numerics.h_land_edge).", why)
+                f"{why}{self._penalty_hint()} Try -{self.prefix}snes_monitor to watch it, more "
+                f"iterations (numerics.max_it), a stiffer contact.compliance, or a finer mesh at "
+                f"the land edges (numerics.h_land_edge).", why)
         return info
+
+    def _penalty_hint(self) -> str:
+        """What to say of a failed solve whose interior penalty is below the default: the C0-IP
+        plate is stable only above a bound that grows with the degree and the cells' shape (on
+        the test mesh the dry contact at rest converged with 2 and diverged with 1)."""
+        from solver.scene import Numerics
+        scene = getattr(self.problem, "scene", None)
+        penalty, default = (scene.numerics.penalty if scene else None), Numerics().penalty
+        if penalty is None or penalty >= default:
+            return ""
+        return (f" numerics.penalty = {penalty:g} is below its default {default:g}: the C0 "
+                f"interior-penalty plate is stable only above a bound that grows with the degree "
+                f"and the cells' shape, so try the default first.")

@@ -171,8 +171,18 @@ def test_failed_solve_writes_no_results(tmp_path):
     proc = run([*COARSE, "--out", str(tmp_path), "-dry_snes_max_it", "1"], ranks=2)
     assert proc.returncode == 3
     assert "DIVERGED" in proc.stderr and "dry_snes_monitor" in proc.stderr
+    assert "numerics.penalty" not in proc.stderr  # the default penalty: no word of it
     assert not (tmp_path / "summary.json").exists()
     assert not (tmp_path / "fields.xdmf").exists()
+
+
+def test_a_failed_solve_with_a_small_interior_penalty_says_so(tmp_path):
+    """Below the default penalty the C0-IP plate can lose its stability (the dry contact at
+    rest diverged at 1 on this mesh, after 50 Newton iterations): the message names it."""
+    proc = run([*COARSE, "--set", "numerics.penalty=1", "--out", str(tmp_path),
+                "-dry_snes_max_it", "1"], ranks=1)
+    assert proc.returncode == 3
+    assert "numerics.penalty = 1 is below its default 8" in proc.stderr, proc.stderr[-2000:]
 
 
 def test_petsc_options_read_at_initialisation_work_from_the_command_line(tmp_path):
