@@ -350,6 +350,7 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
+        self._check_cell()
         self._check_tension()
         self._check_peak_speed()
         if t.thickness > r.radius / THIN_SHELL_RATIO:
@@ -360,6 +361,20 @@ class Scene:
         if self.operation.roller_speed is None:  # no slip: the roller turns with the tape
             operation = dataclasses.replace(self.operation, roller_speed=self.operation.tape_speed)
             object.__setattr__(self, "operation", operation)
+
+    def _check_cell(self) -> None:
+        """The single-land cell is one land-groove cell of a grooved roller, symmetric: what it
+        cannot honour is refused, not ignored."""
+        r = self.roller
+        if self.analysis.domain != "single-land":
+            return
+        if not r.grooved:
+            raise SceneError("roller.grooved = false: a smooth roller has no land-groove cell for "
+                             "analysis.domain = 'single-land'; use 'full-width'")
+        if r.pattern_offset is not None:
+            raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m places the lands across "
+                             "the full width; the single-land cell (analysis.domain = "
+                             "'single-land') is one symmetric cell and has none to place")
 
     def _check_tension(self) -> None:
         """The tension, and a transient run's peak of it, strain the tape by at most

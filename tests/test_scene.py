@@ -331,6 +331,11 @@ ERROR_CASES = {
                            "finite"),
     "tension schedule inf": (*S("transient.tension_schedule=0 ms: 1, 1 ms: inf"),
                              "transient.tension_schedule", "finite"),
+    # single-land cell
+    "cell on a smooth roller": (*S("analysis.domain=single-land", "roller.grooved=false"),
+                                "roller.grooved", "single-land", "full-width"),
+    "cell with a pattern offset": (*S("analysis.domain=single-land", "roller.pattern_offset=1 mm"),
+                                   "roller.pattern_offset", "0.001", "single-land"),
     # thin shell
     "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
                                       "roller.radius / 20", "0.000375", "thin"),
