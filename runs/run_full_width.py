@@ -194,9 +194,6 @@ def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
     if scene.analysis.kind not in ("steady", "transient"):
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
-    if scene.analysis.kind == "transient" and scene.contact.model == "rigid" and scene.numerics.rigid_vi:
-        raise ValueError("numerics.rigid_vi = true: the VI is for steady dry contact only, "
-                         "not for analysis.kind = 'transient'")
 
 
 def report(figures: dict, out_dir: Path, say) -> None:

@@ -351,6 +351,7 @@ class Scene:
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
         self._check_cell()
+        self._check_vi()
         self._check_tension()
         self._check_peak_speed()
         if t.thickness > r.radius / THIN_SHELL_RATIO:
@@ -375,6 +376,24 @@ class Scene:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m places the lands across "
                              "the full width; the single-land cell (analysis.domain = "
                              "'single-land') is one symmetric cell and has none to place")
+
+    def _check_vi(self) -> None:
+        """numerics.rigid_vi finishes the rigid model's dry contact at rest, steady: elsewhere it
+        would be ignored (the asperity law) or cannot run (with air, in time)."""
+        if not self.numerics.rigid_vi:
+            return
+        o = self.operation
+        speed = o.tape_speed + (o.tape_speed if o.roller_speed is None else o.roller_speed)
+        if self.contact.model != "rigid":
+            raise SceneError(f"numerics.rigid_vi = true: the VI enforces the rigid model's h >= 0; "
+                             f"it needs contact.model = 'rigid' (not {self.contact.model!r})")
+        if speed > 0:
+            raise SceneError(f"numerics.rigid_vi = true: the VI is for dry contact (speed 0), not "
+                             f"Vt + Vr = {speed:g} m/s; with air the rigid model's penalty law "
+                             "is used (numerics.rigid_vi = false)")
+        if self.analysis.kind != "steady":
+            raise SceneError("numerics.rigid_vi = true: the VI is for steady dry contact only, "
+                             f"not for analysis.kind = {self.analysis.kind!r}")
 
     def _check_tension(self) -> None:
         """The tension, and a transient run's peak of it, strain the tape by at most

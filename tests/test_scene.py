@@ -182,9 +182,14 @@ OVERRIDE_CASES = [
 ]
 
 
+# an override that its scene must allow: the VI is for the rigid model's dry contact
+CONTEXT = {"numerics.rigid_vi=true": ["contact.model=rigid", "operation.tape_speed=0"]}
+
+
 @pytest.mark.parametrize("text, table, key, expected", OVERRIDE_CASES, ids=[c[0] for c in OVERRIDE_CASES])
 def test_override(text, table, key, expected):
-    for scene in (load_scene(None, [text]), build_scene({}, [text])):
+    given = [*CONTEXT.get(text, []), text]
+    for scene in (load_scene(None, given), build_scene({}, given)):
         got = getattr(getattr(scene, table), key)
         assert got == expected and type(got) is type(expected)
 
@@ -336,6 +341,13 @@ ERROR_CASES = {
                                 "roller.grooved", "single-land", "full-width"),
     "cell with a pattern offset": (*S("analysis.domain=single-land", "roller.pattern_offset=1 mm"),
                                    "roller.pattern_offset", "0.001", "single-land"),
+    # the rigid model's VI
+    "VI with the asperity law": (*S("numerics.rigid_vi=true", "operation.tape_speed=0"),
+                                 "numerics.rigid_vi", "contact.model = 'rigid'", "asperity"),
+    "VI with air": (*S("numerics.rigid_vi=true", "contact.model=rigid"), "numerics.rigid_vi",
+                    "speed 0", "12 m/s"),
+    "VI in time": (*S("numerics.rigid_vi=true", "contact.model=rigid", "operation.tape_speed=0",
+                      "analysis.kind=transient"), "numerics.rigid_vi", "transient"),
     # thin shell
     "tape thick against the roller": (*S("tape.thickness=1 mm"), "tape.thickness", "0.001",
                                       "roller.radius / 20", "0.000375", "thin"),
