@@ -17,6 +17,7 @@ from dolfinx.fem import petsc as fem_petsc
 from petsc4py import PETSc
 
 from solver import compat
+from solver.scene import Numerics
 from solver.sparsity import jacobian_matrix
 
 # Progress of the solves (each Newton solve's label, reason, iterations and time): INFO records
@@ -466,10 +467,8 @@ class SteadySolver:
         """What to say of a failed solve whose interior penalty is below the default: the C0-IP
         plate is stable only above a bound that grows with the degree and the cells' shape (on
         the test mesh the dry contact at rest converged with 2 and diverged with 1)."""
-        from solver.scene import Numerics
-        scene = getattr(self.problem, "scene", None)
-        penalty, default = (scene.numerics.penalty if scene else None), Numerics().penalty
-        if penalty is None or penalty >= default:
+        penalty, default = self.problem.scene.numerics.penalty, Numerics().penalty
+        if penalty >= default:
             return ""
         return (f" numerics.penalty = {penalty:g} is below its default {default:g}: the C0 "
                 f"interior-penalty plate is stable only above a bound that grows with the degree "

@@ -350,10 +350,6 @@ class Scene:
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
-        self._check_cell()
-        self._check_vi()
-        self._check_tension()
-        self._check_peak_speed()
         if t.thickness > r.radius / THIN_SHELL_RATIO:
             raise SceneError(f"tape.thickness = {t.thickness:g} m must be <= roller.radius / "
                              f"{THIN_SHELL_RATIO:g} = {r.radius / THIN_SHELL_RATIO:g} m: the tape is "
@@ -362,6 +358,10 @@ class Scene:
         if self.operation.roller_speed is None:  # no slip: the roller turns with the tape
             operation = dataclasses.replace(self.operation, roller_speed=self.operation.tape_speed)
             object.__setattr__(self, "operation", operation)
+        self._check_cell()
+        self._check_vi()
+        self._check_tension()
+        self._check_peak_speed()
 
     def _check_cell(self) -> None:
         """The single-land cell is one land-groove cell of a grooved roller, symmetric: what it
@@ -382,8 +382,7 @@ class Scene:
         would be ignored (the asperity law) or cannot run (with air, in time)."""
         if not self.numerics.rigid_vi:
             return
-        o = self.operation
-        speed = o.tape_speed + (o.tape_speed if o.roller_speed is None else o.roller_speed)
+        speed = self.operation.tape_speed + self.operation.roller_speed
         if self.contact.model != "rigid":
             raise SceneError(f"numerics.rigid_vi = true: the VI enforces the rigid model's h >= 0; "
                              f"it needs contact.model = 'rigid' (not {self.contact.model!r})")
@@ -399,25 +398,25 @@ class Scene:
         """The tension, and a transient run's peak of it, strain the tape by at most
         MAX_TENSION_STRAIN."""
         t, tension = self.tape, self.operation.tension
-        allowed = MAX_TENSION_STRAIN * t.youngs_modulus * t.thickness * t.width
+        stiffness = t.youngs_modulus * t.thickness * t.width  # E c Ly [N]: strain = T / it
+        allowed = MAX_TENSION_STRAIN * stiffness
         peak = max((f for _, f in self.transient.tension_points), default=1.0)
         if self.analysis.kind == "transient" and tension * peak > allowed >= tension:
             raise SceneError(f"transient.tension_schedule = {self.transient.tension_schedule!r} "
                              f"takes the tension to {peak:g} x {tension:g} N, which stretches the "
-                             f"tape by T / (E c Ly) = {tension * peak / (allowed / MAX_TENSION_STRAIN):.3g}"
-                             f": must be <= {MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this "
-                             "tape), where the tape is linearly elastic")
+                             f"tape by T / (E c Ly) = {tension * peak / stiffness:.3g}: must be <= "
+                             f"{MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this tape), where "
+                             "the tape is linearly elastic")
         if tension > allowed:
             raise SceneError(f"operation.tension = {tension:g} N stretches the tape by T / (E c Ly) "
-                             f"= {tension / (allowed / MAX_TENSION_STRAIN):.3g}: must be <= "
-                             f"{MAX_TENSION_STRAIN:g} (T <= {allowed:.3g} N for this tape), where the "
-                             "tape is linearly elastic; bare numbers are SI (N)")
+                             f"= {tension / stiffness:.3g}: must be <= {MAX_TENSION_STRAIN:g} "
+                             f"(T <= {allowed:.3g} N for this tape), where the tape is linearly "
+                             "elastic; bare numbers are SI (N)")
 
     def _check_peak_speed(self) -> None:
         """A transient run's speed schedule keeps both speeds within MAX_SPEED."""
         peak = max((f for _, f in self.transient.speed_points), default=1.0)
-        o = self.operation
-        fastest = max(o.tape_speed, o.tape_speed if o.roller_speed is None else o.roller_speed)
+        fastest = max(self.operation.tape_speed, self.operation.roller_speed)
         if self.analysis.kind == "transient" and fastest * peak > MAX_SPEED:
             raise SceneError(f"transient.speed_schedule = {self.transient.speed_schedule!r} takes "
                              f"the speeds to {peak:g} x {fastest:g} m/s: must stay <= "
