@@ -9,8 +9,16 @@ the tape touches (h tiny or negative): h_eff = (h + h_f + sqrt((h - h_f)^2 + h_f
 
 The convective term makes the equation for p advection-dominated at the scenes' bearing numbers
 (cell Peclet numbers of 1-10 along x): SUPG along x stabilises it, with the advective velocity
-b = 6 mu U h / pa of the compressible form and tau = min(hx^2 / (12 K), hx / (2 b)), the doubly
-asymptotic approximation of (hx / 2b)(coth Pe - 1/Pe).
+b = 6 mu U h / pa of the compressible form and
+
+    tau = ((12 K / hx^2)^2 + (2 b / hx)^2)^(-1/2),
+
+the smooth doubly asymptotic form (Shakib, Hughes & Johan 1991) of the 1D optimum
+(hx / 2b)(coth Pe - 1/Pe), Pe = b hx / (2 K): the same limits hx^2 / (12 K) and hx / (2 b), and
+at most 7 % above the optimum where min(hx^2 / (12 K), hx / (2 b)) is up to 49 % above it (at
+Pe = 3). Until 2026-12-22 tau was that min, whose kink at Pe = 3 made the Jacobian jump where
+cells crossed it: Newton crept at residuals of 1e-8 on full-width scenes with the tape's edge on
+a land (roller.pattern_offset = 0 or 0.1 mm: the mesh sequencing fell back, 100 s, or failed).
 
 The unknown is p_hat = (p - pa) / BWP; grooves and tape edges are Dirichlet p_hat = 0.
 
@@ -48,6 +56,13 @@ def squeeze_rate(p_hat, h, p_hat_t, h_t, air, c):
     return c["bwp"] * p_hat_t / c["pa"] * he + rho * dhe * h_t
 
 
+def supg_tau(K, b, hx):
+    """SUPG parameter [1/m] of the film's flux coefficient K [m^3], advective velocity
+    b = 6 mu U h_eff / pa [m^2] and cell size hx [m] along x: the smooth doubly asymptotic form
+    (module docstring). UFL, or a float for float arguments."""
+    return 1 / ufl.sqrt((12 * K / hx**2) ** 2 + (2 * b / hx) ** 2)
+
+
 def reynolds_form(p_hat, q, h, air, c, hx, dx, rates=None):
     """Reynolds residual (SI, before scaling), tested with q, SUPG-stabilised along x.
 
@@ -68,7 +83,7 @@ def reynolds_form(p_hat, q, h, air, c, hx, dx, rates=None):
         form += squeeze * q * dx
     if air.compressible:
         b = 6 * c["mu"] * c["U"] * he / c["pa"]
-        tau = ufl.min_value(hx**2 / (12 * K), hx / (2 * b + 1e-30))
+        tau = supg_tau(K, b, hx)
         strong = -ufl.div(flux) + 6 * c["mu"] * c["U"] * (rho * he).dx(0) + squeeze
         form += tau * b * q.dx(0) * strong * dx
     return form

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from solver import metrics
+from solver import air, metrics
 from solver.pipeline import solve_steady, summary
 from solver.scene import load_scene
 
@@ -13,6 +13,32 @@ SMOOTH = ["roller.grooved=false", "tape.width=40 mm", "numerics.h_land_edge=200 
 CLASSICAL = ["air.compressible=false", "air.slip=none", "analysis.hoop_stiffness=false"]
 COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_groove=200 um",
           "numerics.h_wrap_line=100 um", "numerics.h_wrap=400 um", "numerics.h_free=400 um"]
+
+
+@pytest.mark.parametrize("peclet", [1e-3, 0.1, 1.0, 3.0, 6.0, 30.0, 1e3])
+def test_supg_tau_is_near_the_1d_optimum(peclet):
+    """tau against (hx / 2b)(coth Pe - 1/Pe), Pe = b hx / (2 K): at most 7.4 % above it, and
+    its limits hx^2 / (12 K) and hx / (2b) at both ends. The min of the two limits, the form
+    until 2026-12-22, is 49 % above it at Pe = 3 and has a kink there that stalled Newton."""
+    hx, b = 5e-6, 2e-9
+    K = b * hx / (2 * peclet)
+    optimum = hx / (2 * b) * (1 / np.tanh(peclet) - 1 / peclet)
+    tau = air.supg_tau(K, b, hx)
+    assert 1.0 - 1e-6 <= tau / optimum <= 1.074
+    if peclet <= 1e-3:
+        assert tau == pytest.approx(hx**2 / (12 * K), rel=1e-5)
+    if peclet >= 1e3:
+        assert tau == pytest.approx(hx / (2 * b), rel=1e-5)
+
+
+def test_supg_tau_is_smooth_across_the_switch():
+    """d tau / d K is continuous where the two limits cross (Pe = 3): one-sided differences
+    agree to 1 % (the min's jump from 0 to -hx^2 / (12 K^2) failed this)."""
+    hx, b = 5e-6, 2e-9
+    K, dK = b * hx / 6, 1e-6 * b * hx / 6
+    left = (air.supg_tau(K, b, hx) - air.supg_tau(K - dK, b, hx)) / dK
+    right = (air.supg_tau(K + dK, b, hx) - air.supg_tau(K, b, hx)) / dK
+    assert right == pytest.approx(left, rel=1e-2)
 
 
 @pytest.mark.slow

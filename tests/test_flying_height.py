@@ -1,6 +1,8 @@
 """The flying-height sweep on the experimental roller (runs/flying_height.py) run as a user would.
 
-The single-land cell, coarse along x (1 mm inside the wrap), keeps each case to seconds. These
+The single-land cell, coarse along x (150 um wrap lines, 1 mm outside the wrap; inside it the
+scene file's 400 um: with 1 mm there the 0.3 N cases crept and stalled, or went below vacuum at
+the exit, since the smooth SUPG tau of 2026-12-22), keeps each case to seconds. These
 tests start their own MPI jobs, so they are skipped inside an MPI-launched pytest (the unit test
 of the findings check runs everywhere).
 """
@@ -16,7 +18,7 @@ from mpi4py import MPI
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "runs" / "flying_height.py"
 SMALL = ["--set", "numerics.h_land_edge=15 um", "--set", "numerics.h_wrap_line=150 um",
-         "--set", "numerics.h_wrap=1 mm", "--set", "numerics.h_free=1 mm"]
+         "--set", "numerics.h_wrap=400 um", "--set", "numerics.h_free=1 mm"]
 QUICK = ["--quick", *SMALL]  # T in {0.3, 0.9} N, V in {2, 4} m/s on (2LL, 2LG) = (137, 245) um
 FIGURES = ("traction_ratio", "flying_height_m", "min_land_clearance_m",
            "air_overpressure_over_bwp_centre")

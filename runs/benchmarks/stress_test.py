@@ -82,6 +82,9 @@ def sweep_cases() -> list[Case]:
     cases += [Case("compliance", f"{p:g} Pa", (f"contact.compliance={p:g} Pa",))
               for p in (100.0, 1e3, 1e4, 1e6, 1e7)]
     cases += [Case("slip", s, (f"air.slip={s}",)) for s in ("ambient", "none")]
+    # no slip with the wrap exit refined, which its failure's message asks for (since the smooth
+    # SUPG tau of 2026-12-22, this base's 50 um exit goes below vacuum on the way at 8 m/s)
+    cases += [Case("slip", "none, exit 25 um", ("air.slip=none", "numerics.h_wrap_exit=25 um"))]
     cases += [Case("compressible", "false", ("air.compressible=false",)),
               Case("compressible", "false, slip none", ("air.compressible=false", "air.slip=none"))]
     return cases
@@ -123,6 +126,10 @@ def full_width_cases() -> list[Case]:
                                          "numerics.h_wrap_exit=12.5 um")),
         ("0.5 m/s, 1 N", ("operation.tape_speed=0.5 m/s", "operation.tension=1 N")),
         ("6 m/s, P0 100 Pa", ("contact.compliance=100 Pa",)),
+        # the tape's edges on a land, 150 um and 250 um of it under the tape (the default's
+        # pattern puts 100 um there): the SUPG tau's kink stalled these until 2026-12-22
+        ("edge on a land, offset 0", ("roller.pattern_offset=0 mm",)),
+        ("edge on a land, offset 0.1 mm", ("roller.pattern_offset=0.1 mm",)),
     )]
 
 
