@@ -19,7 +19,9 @@ another mesh of the scene, where that mesh refined has no reference of its own.
 Writes DIR/work_precision.json (all raw summaries; rerunning into DIR skips finished
 settings), DIR/work_precision.csv, DIR/work_precision.png (error against solve time, log-log)
 and prints a Markdown table with, last, the cheapest setting within 1 % on every figure.
-Recorded output: runs/recorded/work_precision_default/ (txt, csv, png, json).
+Recorded output: runs/recorded/work_precision_growth_1_5/ (txt, csv, png, json: the sweep about
+the current default, against the reference levels of work_precision_reference_smooth_tau/);
+work_precision_default/ is the sweep about growth 1.3 with the min SUPG tau of before 2026-12-22.
 """
 from __future__ import annotations
 
