@@ -15,7 +15,7 @@ b = 6 mu U h / pa of the compressible form and
 
 the smooth doubly asymptotic form (Shakib, Hughes & Johan 1991) of the 1D optimum
 (hx / 2b)(coth Pe - 1/Pe), Pe = b hx / (2 K): the same limits hx^2 / (12 K) and hx / (2 b), and
-at most 7 % above the optimum where min(hx^2 / (12 K), hx / (2 b)) is up to 49 % above it (at
+at most 7.3 % above the optimum where min(hx^2 / (12 K), hx / (2 b)) is up to 49 % above it (at
 Pe = 3). Until 2026-12-22 tau was that min, whose kink at Pe = 3 made the Jacobian jump where
 cells crossed it: Newton crept at residuals of 1e-8 on full-width scenes with the tape's edge on
 a land (roller.pattern_offset = 0 or 0.1 mm: the mesh sequencing fell back, 100 s, or failed).

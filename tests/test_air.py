@@ -17,7 +17,7 @@ COARSE = ["numerics.h_land_edge=30 um", "numerics.h_land=75 um", "numerics.h_gro
 
 @pytest.mark.parametrize("peclet", [1e-3, 0.1, 1.0, 3.0, 6.0, 30.0, 1e3])
 def test_supg_tau_is_near_the_1d_optimum(peclet):
-    """tau against (hx / 2b)(coth Pe - 1/Pe), Pe = b hx / (2 K): at most 7.4 % above it, and
+    """tau against (hx / 2b)(coth Pe - 1/Pe), Pe = b hx / (2 K): at most 7.3 % above it, and
     its limits hx^2 / (12 K) and hx / (2b) at both ends. The min of the two limits, the form
     until 2026-12-22, is 49 % above it at Pe = 3 and has a kink there that stalled Newton."""
     hx, b = 5e-6, 2e-9
