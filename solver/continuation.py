@@ -30,6 +30,15 @@ STEP_RTOL = 1e-5         # intermediate states are only starting points: solve t
 # (runs/recorded/stress_test_part3.txt).
 STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
+# A speed path that gives up with the stall test (a try stopped once its residual falls by less
+# than a factor 2 over 3 Newton iterations, nonlinear.STALL_WINDOW) goes on once from its last
+# converged state without it: each try then runs to STEP_MAX_IT, as before the stall test
+# (c166f51). Where the tape lifts off a smooth roller at low tension per width (the classical
+# foil bearing's 40 mm tape at 0.35 N, runs/verify_foil_bearing.py), the first Newton steps of
+# each speed step creep (1.953e-4 -> 1.939e-4 over 3 iterations) before they converge; stopped
+# there, every try failed and the path gave up at 0.0004 of the speed. Without the test it
+# reaches 6 m/s (239 Newton iterations, 55 s). The stall test stays first: it is what keeps the
+# paths that do converge short (the single-land stress table: 951 -> 699 iterations).
 
 
 def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
@@ -128,29 +137,45 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     tries are appended to ``rejected`` (their Newton and linear iterations and wall time: work
     done, though undone).
     ``final`` False: the state at full speed is a starting point too (solved to STEP_RTOL);
-    ``at`` is added to the message of a stall (under which other settings the path ran)."""
+    ``at`` is added to the message of a stall (under which other settings the path ran).
+    A path that gives up goes on once from its last converged state without the stall test."""
     rejected = [] if rejected is None else rejected
-    speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
     target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
-    done, steps, tangent = start, [], None
+    return _ramp(problem, solver, state, rejected, start, ratio, target, final, at)
+
+
+def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, target: float,
+          final: bool, at: str) -> list[SolveInfo]:
+    """The speed ramp of _speed from ``done`` (its state in ``state``) to 1."""
+    speed = problem.scene.operation.tape_speed + problem.scene.roller_speed
+    steps, tangent, stall = [], None, True
     while True:
         problem.set_speed(target)
         try:
             steps.append(_step(problem, solver, state, rejected, tangent, done, target,
                                f"steady solve at {target:.4g} of the scene's speed",
-                               rtol=None if target >= 1.0 and final else STEP_RTOL))
+                               rtol=None if target >= 1.0 and final else STEP_RTOL, stall=stall))
         except SolverError as err:
             if done == 0.0:
                 target /= 4
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
                 ratio = (target / done) ** 0.5
                 target = min(1.0, done * ratio)
+            if (target < MIN_SPEED or ratio < 1.01) and stall:
+                stall = False
+                log.info("  the speed path gave up at %.4g of the scene's speed; on from there "
+                         "without the stall test (each try up to %d Newton iterations)", done,
+                         STEP_MAX_IT)
+                ratio = MAX_RATIO if done == 0.0 else min(MAX_RATIO, 1.0 / done)
+                target = FIRST_SPEED if done == 0.0 else min(1.0, done * ratio)
+                continue
             if target < MIN_SPEED or ratio < 1.01:
                 exit_um = wrap_exit_size(problem.scene) * 1e6
                 why = (f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "
-                       f"{speed:.4g} m/s: {err.diagnosis}")
+                       f"{speed:.4g} m/s, with the stall test and then without it: "
+                       f"{err.diagnosis}")
                 raise SolverError(
                     f"{why} Try a finer wrap exit, numerics.h_wrap_exit = {exit_um / 2:g} um (now "
                     f"{exit_um:g} um: at high speed and low tension the exit's pressure spike stops "
@@ -172,7 +197,7 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
 
 
 def _step(problem, solver, state, rejected: list, tangent, done: float, target: float,
-          what: str, rtol: float | None) -> SolveInfo:
+          what: str, rtol: float | None, stall: bool = True) -> SolveInfo:
     """One continuation step to ``target`` (the parameter already set) from ``done``'s converged
     ``state``: from the prediction (_predict) where one is made, and if that try fails, from the
     state alone (a prediction can lead Newton astray where the state alone converges), before
@@ -180,20 +205,21 @@ def _step(problem, solver, state, rejected: list, tangent, done: float, target: 
     is raised."""
     if _predict(problem, solver, tangent, done, target):
         try:
-            return _try(problem, solver, state, rejected, what, rtol)
+            return _try(problem, solver, state, rejected, what, rtol, stall)
         except SolverError:
             pass  # _try has put the state back
-    return _try(problem, solver, state, rejected, what, rtol)
+    return _try(problem, solver, state, rejected, what, rtol, stall)
 
 
-def _try(problem, solver, state, rejected: list, what: str, rtol: float | None) -> SolveInfo:
+def _try(problem, solver, state, rejected: list, what: str, rtol: float | None,
+         stall: bool = True) -> SolveInfo:
     """One continuation step from the problem's current state, the parameter already set: Newton
     (stopped early if it stalls), then the vacuum check (a state below vacuum is not on the
     physical branch). On a SolverError the try goes into ``rejected``, the converged ``state``
     is put back, and the error is raised again for the path to shorten its step."""
     start_try = time.perf_counter()
     try:
-        info = solver.solve(what, max_it=STEP_MAX_IT, stall=True, rtol=rtol)
+        info = solver.solve(what, max_it=STEP_MAX_IT, stall=stall, rtol=rtol)
         check_pressure(problem)
     except SolverError as err:
         rejected.append(_rejected(solver, start_try))

@@ -1,4 +1,6 @@
 """The air film: the classical foil-bearing limit, and the coupled grooved problem at speed."""
+import logging
+
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -53,6 +55,24 @@ def test_classical_foil_bearing_clearance():
     # the film carries the belt-wrap pressure: (p - pa) ~ T'/R at the centre, no contact left
     assert figures["air_overpressure_over_bwp_centre"] == pytest.approx(1.0, abs=0.1)
     assert figures["traction_ratio"] < 0.01
+
+
+@pytest.mark.slow
+def test_lift_off_at_low_tension_goes_on_without_the_stall_test(caplog):
+    """Regression: the classical foil bearing at 0.35 N on the 40 mm tape (runs/
+    verify_foil_bearing.py's second triple). The first Newton steps of the lift-off creep
+    (1.95e-4 -> 1.94e-4 over 3 iterations) before they converge; the stall test stopped every
+    try and the speed path gave up at 0.0004 of the speed (since c166f51). It now goes on from
+    there without the stall test and reaches the classical clearance within 3 %."""
+    scene = load_scene(None, SMOOTH + CLASSICAL + ["operation.tension=0.35 N",
+                                                   "operation.tape_speed=6 m/s"])
+    with caplog.at_level(logging.INFO, logger="groovefoil"):
+        figures = summary(solve_steady(scene, MPI.COMM_WORLD))
+    U = scene.operation.tape_speed + scene.roller_speed
+    h0 = 0.643 * scene.roller.radius * (6 * scene.air.viscosity * U / scene.tension_per_width) ** (2 / 3)
+    assert figures["converged"]
+    assert figures["flying_height_m"] == pytest.approx(h0, rel=0.03)
+    assert any("on from there without the stall test" in r.getMessage() for r in caplog.records)
 
 
 @pytest.fixture(scope="module")
