@@ -31,14 +31,17 @@ STEP_RTOL = 1e-5         # intermediate states are only starting points: solve t
 STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
 # A speed path that gives up with the stall test (a try stopped once its residual falls by less
-# than a factor 2 over 3 Newton iterations, nonlinear.STALL_WINDOW) goes on once from its last
-# converged state without it: each try then runs to STEP_MAX_IT, as before the stall test
-# (c166f51). Where the tape lifts off a smooth roller at low tension per width (the classical
-# foil bearing's 40 mm tape at 0.35 N, runs/verify_foil_bearing.py), the first Newton steps of
-# each speed step creep (1.953e-4 -> 1.939e-4 over 3 iterations) before they converge; stopped
-# there, every try failed and the path gave up at 0.0004 of the speed. Without the test it
-# reaches 6 m/s (239 Newton iterations, 55 s). The stall test stays first: it is what keeps the
-# paths that do converge short (the single-land stress table: 951 -> 699 iterations).
+# than a factor 2 over 3 Newton iterations, nonlinear.STALL_WINDOW) before it has reached
+# FIRST_SPEED, at lift-off, goes on once from its last converged state without it: each try then
+# runs to STEP_MAX_IT, as before the stall test (c166f51). Where the tape lifts off a smooth
+# roller at low tension per width (the classical foil bearing's 40 mm tape at 0.35 N,
+# runs/verify_foil_bearing.py), the first Newton steps of each speed step creep (1.953e-4 ->
+# 1.939e-4 over 3 iterations) before they converge; stopped there, every try failed and the
+# path gave up at 0.0004 of the speed. Without the test it reaches 6 m/s (239 Newton
+# iterations, 55 s). Not further up the ramp: there the stalls are the wrap exit's spike, which
+# more iterations do not get through (the full width at 10 m/s and 0.1 N ran 9 minutes without
+# the test before it was stopped, against 176 s to its failure with it). The stall test stays
+# first: it is what keeps the paths that do converge short (single-land table: 951 -> 699).
 
 
 def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
@@ -138,7 +141,7 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     done, though undone).
     ``final`` False: the state at full speed is a starting point too (solved to STEP_RTOL);
     ``at`` is added to the message of a stall (under which other settings the path ran).
-    A path that gives up goes on once from its last converged state without the stall test."""
+    A path that gives up below FIRST_SPEED goes on once from there without the stall test."""
     rejected = [] if rejected is None else rejected
     state = compat.petsc_vec(problem.u).copy()
     ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
@@ -163,7 +166,7 @@ def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, tar
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
                 ratio = (target / done) ** 0.5
                 target = min(1.0, done * ratio)
-            if (target < MIN_SPEED or ratio < 1.01) and stall:
+            if (target < MIN_SPEED or ratio < 1.01) and stall and done < FIRST_SPEED:
                 stall = False
                 log.info("  the speed path gave up at %.4g of the scene's speed; on from there "
                          "without the stall test (each try up to %d Newton iterations)", done,
@@ -173,9 +176,9 @@ def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, tar
                 continue
             if target < MIN_SPEED or ratio < 1.01:
                 exit_um = wrap_exit_size(problem.scene) * 1e6
+                again = "" if stall else ", with the stall test and then without it"
                 why = (f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "
-                       f"{speed:.4g} m/s, with the stall test and then without it: "
-                       f"{err.diagnosis}")
+                       f"{speed:.4g} m/s{again}: {err.diagnosis}")
                 raise SolverError(
                     f"{why} Try a finer wrap exit, numerics.h_wrap_exit = {exit_um / 2:g} um (now "
                     f"{exit_um:g} um: at high speed and low tension the exit's pressure spike stops "
