@@ -17,6 +17,7 @@ from mpi4py import MPI
 
 from solver.pipeline import solve_steady, summary
 from solver.scene import load_scene
+from solver.sequencing import foil_bearing_clearance
 
 SMOOTH = ["roller.grooved=false", "tape.width=40 mm", "numerics.h_land_edge=100 um",
           "numerics.h_land=2 mm", "numerics.h_wrap_line=20 um", "numerics.h_wrap=200 um",
@@ -40,9 +41,7 @@ def foil(radius, tension, speed, extra=()):
                                                           f"operation.tape_speed={speed}", *extra])
     start = time.perf_counter()
     figures = summary(solve_steady(scene, MPI.COMM_WORLD))
-    U = scene.operation.tape_speed + scene.roller_speed
-    h0 = 0.643 * scene.roller.radius * (6 * scene.air.viscosity * U / scene.tension_per_width) ** (2 / 3)
-    return figures, h0, time.perf_counter() - start
+    return figures, foil_bearing_clearance(scene), time.perf_counter() - start
 
 
 def main() -> None:

@@ -143,16 +143,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     ``at`` is added to the message of a stall (under which other settings the path ran).
     A path that gives up below FIRST_SPEED goes on once from there without the stall test."""
     rejected = [] if rejected is None else rejected
+    speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
-    ratio = MAX_RATIO if start == 0.0 else min(MAX_RATIO, 1.0 / start)  # the ratio tried first
-    target = FIRST_SPEED if start == 0.0 else min(1.0, start * ratio)
-    return _ramp(problem, solver, state, rejected, start, ratio, target, final, at)
-
-
-def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, target: float,
-          final: bool, at: str) -> list[SolveInfo]:
-    """The speed ramp of _speed from ``done`` (its state in ``state``) to 1."""
-    speed = problem.scene.operation.tape_speed + problem.scene.roller_speed
+    done = start
+    ratio, target = _first_try(done)
     steps, tangent, stall = [], None, True
     while True:
         problem.set_speed(target)
@@ -171,8 +165,7 @@ def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, tar
                 log.info("  the speed path gave up at %.4g of the scene's speed; on from there "
                          "without the stall test (each try up to %d Newton iterations)", done,
                          STEP_MAX_IT)
-                ratio = MAX_RATIO if done == 0.0 else min(MAX_RATIO, 1.0 / done)
-                target = FIRST_SPEED if done == 0.0 else min(1.0, done * ratio)
+                ratio, target = _first_try(done)
                 continue
             if target < MIN_SPEED or ratio < 1.01:
                 exit_um = wrap_exit_size(problem.scene) * 1e6
@@ -197,6 +190,15 @@ def _ramp(problem, solver, state, rejected: list, done: float, ratio: float, tar
     _destroy(tangent)
     problem.sync()
     return steps
+
+
+def _first_try(done: float) -> tuple[float, float]:
+    """(ratio, target) of a ramp's first try from the converged fraction ``done``: FIRST_SPEED
+    from rest, else up to MAX_RATIO times ``done``, capped at 1."""
+    if done == 0.0:
+        return MAX_RATIO, FIRST_SPEED
+    ratio = min(MAX_RATIO, 1.0 / done)
+    return ratio, min(1.0, done * ratio)
 
 
 def _step(problem, solver, state, rejected: list, tangent, done: float, target: float,

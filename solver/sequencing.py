@@ -139,13 +139,18 @@ def coarse_scene(scene: Scene) -> Scene | None:
     return coarse
 
 
+def foil_bearing_clearance(scene: Scene) -> float:
+    """h0 = 0.643 R (6 mu U / T')^(2/3) [m], U = Vt + Vr: the classical foil bearing's
+    clearance for the scene's roller, air, speeds and tension (0 at rest)."""
+    speed = scene.operation.tape_speed + scene.roller_speed
+    return FOIL_BEARING * scene.roller.radius * (6 * scene.air.viscosity * speed
+                                                 / scene.tension_per_width) ** (2 / 3)
+
+
 def exit_length(scene: Scene) -> float:
     """sqrt(2 R h0) [m]: where the roller falls away from the tape by the foil-bearing
     clearance h0 past the wrap exit, the length of the exit's pressure spike (0 at rest)."""
-    speed = scene.operation.tape_speed + scene.roller_speed
-    R = scene.roller.radius
-    h0 = FOIL_BEARING * R * (6 * scene.air.viscosity * speed / scene.tension_per_width) ** (2 / 3)
-    return float(np.sqrt(2 * R * h0))
+    return float(np.sqrt(2 * scene.roller.radius * foil_bearing_clearance(scene)))
 
 
 def applies(scene: Scene) -> bool:

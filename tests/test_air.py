@@ -8,6 +8,7 @@ from mpi4py import MPI
 from solver import air, metrics
 from solver.pipeline import solve_steady, summary
 from solver.scene import load_scene
+from solver.sequencing import foil_bearing_clearance
 
 SMOOTH = ["roller.grooved=false", "tape.width=40 mm", "numerics.h_land_edge=200 um",
           "numerics.h_land=4 mm", "numerics.h_wrap_line=25 um", "numerics.h_wrap=300 um",
@@ -48,10 +49,8 @@ def test_classical_foil_bearing_clearance():
     """Smooth roller, wide tape, incompressible, no slip, no hoop: h0 = 0.643 R (6 mu U/T')^(2/3)."""
     scene = load_scene(None, SMOOTH + CLASSICAL + ["operation.tape_speed=4 m/s"])
     figures = summary(solve_steady(scene, MPI.COMM_WORLD))
-    U = scene.operation.tape_speed + scene.roller_speed
-    h0 = 0.643 * scene.roller.radius * (6 * scene.air.viscosity * U / scene.tension_per_width) ** (2 / 3)
     assert figures["converged"]
-    assert figures["flying_height_m"] == pytest.approx(h0, rel=0.03)
+    assert figures["flying_height_m"] == pytest.approx(foil_bearing_clearance(scene), rel=0.03)
     # the film carries the belt-wrap pressure: (p - pa) ~ T'/R at the centre, no contact left
     assert figures["air_overpressure_over_bwp_centre"] == pytest.approx(1.0, abs=0.1)
     assert figures["traction_ratio"] < 0.01
@@ -68,10 +67,8 @@ def test_lift_off_at_low_tension_goes_on_without_the_stall_test(caplog):
                                                    "operation.tape_speed=6 m/s"])
     with caplog.at_level(logging.INFO, logger="groovefoil"):
         figures = summary(solve_steady(scene, MPI.COMM_WORLD))
-    U = scene.operation.tape_speed + scene.roller_speed
-    h0 = 0.643 * scene.roller.radius * (6 * scene.air.viscosity * U / scene.tension_per_width) ** (2 / 3)
     assert figures["converged"]
-    assert figures["flying_height_m"] == pytest.approx(h0, rel=0.03)
+    assert figures["flying_height_m"] == pytest.approx(foil_bearing_clearance(scene), rel=0.03)
     assert any("on from there without the stall test" in r.getMessage() for r in caplog.records)
 
 
