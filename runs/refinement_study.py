@@ -9,19 +9,26 @@ its local extrema (changes below 1e-3 BWP ignored) and its sub-ambient minimum: 
 oscillations of the Reynolds solution would show as extrema that multiply, or grow, under
 refinement.
 
+It also prints the smallest air pressure anywhere in the film ((p - pa)/BWP, and its y): on the
+default scene it sits at the wrap exit of the lands by the tape's edges, not on the centre land.
+
 Every mesh size of [numerics] (h_land_edge, h_land, h_groove, h_wrap_line, h_wrap, h_free) is
-multiplied by the factor; factor 1 is the scene's own mesh. Recorded output for the default
-scene: runs/recorded/refinement_default.txt.
+multiplied by the factor; factor 1 is the scene's own mesh. A level that does not converge is a
+row that says why; the others are still solved, the Richardson estimate takes the finest three
+converged levels where they are refined by one ratio, and the script exits with status 1.
+Recorded output for the default scene: runs/recorded/refinement_default.txt.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 from mpi4py import MPI
 
 from solver import metrics
+from solver.nonlinear import SolverError
 from solver.pipeline import flying_point, solve_steady, summary
 from solver.refinement import richardson, scaled_sizes
 from solver.scene import load_scene
@@ -33,11 +40,14 @@ def level(path, overrides, factor):
     base = load_scene(path, overrides)
     sizes = scaled_sizes(base.numerics, factor)
     start = time.perf_counter()
-    result = solve_steady(load_scene(path, overrides + sizes), MPI.COMM_WORLD)
+    try:
+        result = solve_steady(load_scene(path, overrides + sizes), MPI.COMM_WORLD)
+    except SolverError as err:
+        return None, time.perf_counter() - start, err.diagnosis
     figures = summary(result)
     elapsed = time.perf_counter() - start
     figures["oscillation"] = centre_land_profile(result)
-    return figures, elapsed
+    return figures, elapsed, ""
 
 
 def centre_land_profile(result, n: int = 801, ignore: float = 1e-3) -> dict:
@@ -64,19 +74,43 @@ def count_extrema(values: np.ndarray, ignore: float) -> int:
     return count
 
 
+def finest_three(rows, factors) -> tuple[list, float] | None:
+    """The finest three converged levels (``rows`` entries None where a level failed) and their
+    refinement ratio, or None where there are not three, or they are not refined by one ratio."""
+    done = [(r, f) for r, f in zip(rows, factors) if r is not None][-3:]
+    if len(done) < 3:
+        return None
+    (_, f1), (_, f2), (_, f3) = done
+    if abs((f1 / f2) / (f2 / f3) - 1) > 0.01:
+        return None
+    return [r for r, _ in done], f2 / f3
+
+
 def error_estimate(rows, factors, key, ratio) -> str:
-    """The default mesh's relative error against the Richardson extrapolation, or, where the
-    finest three levels are not in the asymptotic range (order nan or outside [0.5, 8]), the
-    largest relative change between them, said as such."""
-    values = [r[key] for r in rows[-3:]]
+    """The default mesh's relative error against the Richardson extrapolation from ``rows`` (the
+    finest three converged levels, refined by ``ratio``), or, where they are not in the
+    asymptotic range (order nan or outside [0.5, 8]), the largest relative change between them,
+    said as such. ``factors`` and the default mesh's figures: of every converged level."""
+    values = [r[key] for r in rows]
     order, extrapolated = richardson(values, ratio)
-    default = next((r[key] for r, fac in zip(rows, factors) if fac == 1.0), float("nan"))
+    default = next((r[key] for r, fac in factors if fac == 1.0), float("nan"))
     if 0.5 <= order <= 8:
         return (f"observed order {order:.2f}, extrapolated {extrapolated:.6g}, default mesh "
                 f"{default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
     spread = max(values) - min(values)
     return (f"not in the asymptotic range (order {order:.2f}): finest three {', '.join(f'{v:.6g}' for v in values)}, "
             f"default mesh {default:.6g}, spread {spread / abs(values[-1]):.2%} of the finest (error bound)")
+
+
+def row(factor, f, t) -> str:
+    """One level's table row."""
+    low = f.get("air_overpressure_min_over_bwp", 0.0)
+    y_low = 1e3 * f["air_pressure_min_point_m"][1] if "air_pressure_min_point_m" in f else 0.0
+    return (f"| {factor:g} | {1e6 * f['scene']['numerics']['h_land_edge']:.1f} | {f['mesh']['cells']} "
+            f"| {f['mesh']['dofs']['w']} + {f['mesh']['dofs']['p']} | {f['traction_ratio']:.4f} "
+            f"| {1e9 * f['flying_height_m']:.1f} | {f['air_overpressure_over_bwp_centre']:.4f} "
+            f"| {f['oscillation']['extrema']} | {f['oscillation']['min']:.4f} "
+            f"| {low:.3f} at y = {y_low:.4g} mm | {t:.1f} |")
 
 
 def main() -> None:
@@ -86,22 +120,32 @@ def main() -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     say = print if MPI.COMM_WORLD.rank == 0 else (lambda *a: None)
-    rows = []
+    rows, failed = [], 0
     say("| factor | h_land_edge um | cells | dofs w + p | traction ratio | flying height nm "
-        "| (p-pa)/BWP centre | extrema along centre land | min (p-pa)/BWP | time s |")
-    say("|---|---|---|---|---|---|---|---|---|---|")
+        "| (p-pa)/BWP centre | extrema along centre land | min (p-pa)/BWP centre land "
+        "| min (p-pa)/BWP anywhere | time s |")
+    say("|---|---|---|---|---|---|---|---|---|---|---|")
     for factor in args.factors:
-        f, t = level(args.scene, args.overrides, factor)
+        f, t, why = level(args.scene, args.overrides, factor)
         rows.append(f)
-        say(f"| {factor:g} | {1e6 * f['scene']['numerics']['h_land_edge']:.1f} | {f['mesh']['cells']} "
-            f"| {f['mesh']['dofs']['w']} + {f['mesh']['dofs']['p']} | {f['traction_ratio']:.4f} "
-            f"| {1e9 * f['flying_height_m']:.1f} | {f['air_overpressure_over_bwp_centre']:.4f} "
-            f"| {f['oscillation']['extrema']} | {f['oscillation']['min']:.4f} | {t:.1f} |")
-    if len(rows) >= 3:
-        ratio = args.factors[-2] / args.factors[-1]
-        say(f"\nRichardson from the finest three levels (refinement ratio {ratio:.3f}):")
+        if f is None:
+            failed += 1
+            say(f"| {factor:g} | did not converge after {t:.1f} s: {why} |")
+            continue
+        say(row(factor, f, t))
+    finest = finest_three(rows, args.factors)
+    if finest is not None:
+        levels, ratio = finest
+        converged = [(r, fac) for r, fac in zip(rows, args.factors) if r is not None]
+        say(f"\nRichardson from the finest three converged levels (refinement ratio {ratio:.3f}):")
         for key in FIGURES:
-            say(f"- {key}: {error_estimate(rows, args.factors, key, ratio)}")
+            say(f"- {key}: {error_estimate(levels, converged, key, ratio)}")
+    elif len(rows) >= 3:
+        say("\nNo Richardson estimate: fewer than three converged levels refined by one ratio.")
+    if failed:
+        say(f"\n{failed} of {len(rows)} levels did not converge.")
+        sys.exit(1)
+
 
 if __name__ == "__main__":
     main()

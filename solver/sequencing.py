@@ -186,6 +186,7 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     start = time.perf_counter()
     coarse = coarse_scene(scene)
     fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
+    stage = "on its coarse mesh"
     try:
         c_problem = TapeProblem(build_domain(geometry_params(coarse), problem.domain.comm), coarse)
         log.info("mesh sequencing: the path on a coarse mesh of %d cells, then Newton on the "
@@ -194,13 +195,16 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
         first = continuation.solve(c_problem, coarse, loose=True)
         transfer(c_problem, problem)
         del c_problem
+        stage = "on the scene's mesh"
         last = _finish(problem, scene)
     except OutOfReach as err:
         # the soft-asperity path on the full width: the finer mesh stops sooner (P0 = 100 Pa on
         # the default scene: 5.5 kPa on the coarse mesh, 54 kPa on the direct path)
         raise OutOfReach(f"on the coarse mesh of the mesh sequencing: {err}") from None
     except SolverError as err:
-        say(f"mesh sequencing: {err} Solving on the scene's mesh from rest instead.")
+        # the diagnosis alone: the advice is for the direct path's failure, if it fails too
+        say(f"mesh sequencing, {stage}: {err.diagnosis} Solving on the scene's mesh from rest "
+            f"instead.")
         problem.u.x.array[:] = fine_start
         problem.u.x.scatter_forward()
         info = continuation.solve(problem, scene)

@@ -2,6 +2,7 @@
 and two_core_ceiling.py's commands and log reading."""
 import importlib.util
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -156,3 +157,37 @@ def test_failure_reason_is_the_error_line_not_a_progress_line():
                                   "after 8 Newton iterations, 1.2 s\n",
                            stderr="error: speed continuation stopped at 1.5 m/s\nPrimary job terminated\n")
     assert wp._reason(proc) == "error: speed continuation stopped at 1.5 m/s"
+
+
+def _refinement_study():
+    spec = importlib.util.spec_from_file_location(
+        "refinement_study", SCRIPT.parents[1] / "refinement_study.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("failed, expect", [
+    (None, (1.0, 0.707, 0.5)), (4, (1.414, 1.0, 0.707)), (3, None), (0, (1.0, 0.707, 0.5))])
+def test_refinement_study_takes_the_finest_three_converged_levels(failed, expect):
+    """A failed level (None) is left out; the three must be refined by one ratio (factors 2,
+    1.414, 1, 0.707, 0.5 without 0.707 leave 1.414, 1, 0.5: two ratios, no estimate)."""
+    rs = _refinement_study()
+    factors = [2.0, 1.414, 1.0, 0.707, 0.5]
+    rows = [{"traction_ratio": 0.35 + 0.02 * f**2, "factor": f} for f in factors]
+    if failed is not None:
+        rows[failed] = None
+    got = rs.finest_three(rows, factors)
+    if expect is None:
+        assert got is None
+        return
+    levels, ratio = got
+    assert tuple(r["factor"] for r in levels) == expect
+    assert ratio == pytest.approx(1.414, rel=1e-3)
+    converged = [(r, f) for r, f in zip(rows, factors) if r is not None]
+    text = rs.error_estimate(levels, converged, "traction_ratio", ratio)
+    order, limit, default = re.search(
+        r"observed order ([\d.]+), extrapolated ([\d.]+), default mesh ([\d.]+)", text).groups()
+    assert float(order) == pytest.approx(2.0, abs=0.01)  # 1.414 and 0.707: ratios within 3e-4
+    assert float(limit) == pytest.approx(0.35, abs=1e-4)
+    assert float(default) == pytest.approx(0.37)

@@ -163,7 +163,10 @@ def test_failed_finish_falls_back_to_the_direct_solve(direct, monkeypatch, capsy
     assert seq["solver"]["coarse_mesh_newton_iterations"] == 0
     assert seq["traction_ratio"] == pytest.approx(direct["traction_ratio"], rel=1e-9)
     if MPI.COMM_WORLD.rank == 0:
-        assert "Solving on the scene's mesh from rest instead" in capsys.readouterr().out
+        out = capsys.readouterr().out
+        assert ("mesh sequencing, on the scene's mesh: steady solve on the scene's mesh did not "
+                "converge (test). Solving on the scene's mesh from rest instead") in out
+        assert "Try" not in out  # the coarse path's advice is not the user's to follow
 
 
 def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
