@@ -85,23 +85,22 @@ def expression(ufl_expr, V) -> fem.Expression:
     return fem.Expression(ufl_expr, interpolation_points(V))
 
 
-def cells_colliding(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Local cells that contain the (n, 3) points: (indices of found points, one cell each)."""
+def cell_candidates(mesh, points: np.ndarray):
+    """The bounding-box tree's candidate cells of the (n, 3) points (an AdjacencyList: cells
+    whose box holds the point; dolfinx.geometry.bb_tree since 0.7, BoundingBoxTree before)."""
     tdim = mesh.topology.dim
     if hasattr(geometry, "bb_tree"):
-        tree = geometry.bb_tree(mesh, tdim)
-        candidates = geometry.compute_collisions_points(tree, points)
-    else:
-        tree = geometry.BoundingBoxTree(mesh, tdim)
-        candidates = geometry.compute_collisions(tree, points)
-    colliding = geometry.compute_colliding_cells(mesh, candidates, points)
-    found, cells = [], []
-    for i in range(points.shape[0]):
-        links = colliding.links(i)
-        if len(links) > 0:
-            found.append(i)
-            cells.append(links[0])
-    return np.asarray(found, dtype=np.int32), np.asarray(cells, dtype=np.int32)
+        return geometry.compute_collisions_points(geometry.bb_tree(mesh, tdim), points)
+    return geometry.compute_collisions(geometry.BoundingBoxTree(mesh, tdim), points)
+
+
+def geometry_cells(mesh) -> np.ndarray:
+    """The mesh geometry's nodes of every local cell, a (cells, nodes) int32 array (an
+    AdjacencyList in 0.5, an array since 0.7)."""
+    dofmap = mesh.geometry.dofmap
+    if hasattr(dofmap, "array"):
+        return dofmap.array.reshape(len(dofmap.offsets) - 1, -1)
+    return np.asarray(dofmap)
 
 
 def dofmap_cells(dofmap) -> np.ndarray:

@@ -117,12 +117,36 @@ def land_loads(problem, data: Owned) -> list[LandLoads]:
     return out
 
 
+def cells_containing(mesh, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local cells that hold the (n, 3) points: (indices of the points found, one cell each).
+
+    The meshes are axis-aligned rectangles (geometry.builders), so a candidate of the
+    bounding-box tree holds a point where the point lies in the cell's own box (to 1e-9 of its
+    size). dolfinx's compute_colliding_cells is not used: with its absolute tolerance it missed
+    points inside cells of a few um (FEniCS/dolfinx#2774; dolfinx 0.5.2: 3 of 26 points along the
+    default scene's edge land at the wrap exit, whose cells are 5 by 36 um)."""
+    candidates = compat.cell_candidates(mesh, points)
+    nodes = compat.geometry_cells(mesh)
+    xy = mesh.geometry.x[:, :2]
+    found, cells = [], []
+    for i in range(points.shape[0]):
+        for c in candidates.links(i):
+            corners = xy[nodes[c]]
+            lo, hi = corners.min(axis=0), corners.max(axis=0)
+            tol = 1e-9 * (hi - lo).max()
+            if np.all(points[i, :2] >= lo - tol) and np.all(points[i, :2] <= hi + tol):
+                found.append(i)
+                cells.append(c)
+                break
+    return np.asarray(found, dtype=np.int32), np.asarray(cells, dtype=np.int32)
+
+
 def point_values(u: fem.Function, points: np.ndarray) -> np.ndarray:
     """Values of a scalar Function at (n, 2) points, on every rank (NaN where outside)."""
     comm = u.function_space.mesh.comm
     pts = np.zeros((points.shape[0], 3))
     pts[:, :2] = points
-    found, cells = compat.cells_colliding(u.function_space.mesh, pts)
+    found, cells = cells_containing(u.function_space.mesh, pts)
     local = np.full(points.shape[0], -np.inf)
     if found.size:
         local[found] = u.eval(pts[found], cells).reshape(-1)
