@@ -86,14 +86,15 @@ def finest_three(rows, factors) -> tuple[list, float] | None:
     return [r for r, _ in done], f2 / f3
 
 
-def error_estimate(rows, factors, key, ratio) -> str:
+def error_estimate(rows, converged, key, ratio) -> str:
     """The default mesh's relative error against the Richardson extrapolation from ``rows`` (the
     finest three converged levels, refined by ``ratio``), or, where they are not in the
     asymptotic range (order nan or outside [0.5, 8]), the largest relative change between them,
-    said as such. ``factors`` and the default mesh's figures: of every converged level."""
+    said as such. ``converged``: (figures, factor) of every converged level, where the default
+    mesh's (factor 1) is looked up."""
     values = [r[key] for r in rows]
     order, extrapolated = richardson(values, ratio)
-    default = next((r[key] for r, fac in factors if fac == 1.0), float("nan"))
+    default = next((r[key] for r, fac in converged if fac == 1.0), float("nan"))
     if 0.5 <= order <= 8:
         return (f"observed order {order:.2f}, extrapolated {extrapolated:.6g}, default mesh "
                 f"{default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
