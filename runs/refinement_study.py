@@ -74,10 +74,11 @@ def count_extrema(values: np.ndarray, ignore: float) -> int:
     return count
 
 
-def finest_three(rows, factors) -> tuple[list, float] | None:
-    """The finest three converged levels (``rows`` entries None where a level failed) and their
-    refinement ratio, or None where there are not three, or they are not refined by one ratio."""
-    done = [(r, f) for r, f in zip(rows, factors) if r is not None][-3:]
+def finest_three(converged) -> tuple[list, float] | None:
+    """The finest three of the converged levels (``converged``: (figures, factor) pairs, coarse
+    to fine) and their refinement ratio, or None where there are not three, or they are not
+    refined by one ratio."""
+    done = converged[-3:]
     if len(done) < 3:
         return None
     (_, f1), (_, f2), (_, f3) = done
@@ -134,10 +135,10 @@ def main() -> None:
             say(f"| {factor:g} | did not converge after {t:.1f} s: {why} |")
             continue
         say(row(factor, f, t))
-    finest = finest_three(rows, args.factors)
+    converged = [(r, fac) for r, fac in zip(rows, args.factors) if r is not None]
+    finest = finest_three(converged)
     if finest is not None:
         levels, ratio = finest
-        converged = [(r, fac) for r, fac in zip(rows, args.factors) if r is not None]
         say(f"\nRichardson from the finest three converged levels (refinement ratio {ratio:.3f}):")
         for key in FIGURES:
             say(f"- {key}: {error_estimate(levels, converged, key, ratio)}")

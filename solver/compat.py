@@ -95,21 +95,21 @@ def cell_candidates(mesh, points: np.ndarray):
 
 
 def geometry_cells(mesh) -> np.ndarray:
-    """The mesh geometry's nodes of every local cell, a (cells, nodes) int32 array (an
-    AdjacencyList in 0.5, an array since 0.7)."""
-    dofmap = mesh.geometry.dofmap
-    if hasattr(dofmap, "array"):
-        return dofmap.array.reshape(len(dofmap.offsets) - 1, -1)
-    return np.asarray(dofmap)
+    """The mesh geometry's nodes of every local cell, a (cells, nodes) int32 array."""
+    return _cell_array(mesh.geometry.dofmap)
 
 
 def dofmap_cells(dofmap) -> np.ndarray:
-    """The dofmap's cell dofs as a (cells, dofs per cell) int32 array (``list`` is an
-    AdjacencyList in 0.5, an array since 0.7)."""
-    cells = dofmap.list
-    if hasattr(cells, "array"):
-        cells = cells.array.reshape(len(cells.offsets) - 1, -1)
-    return np.ascontiguousarray(cells, dtype=np.int32)
+    """The dofmap's cell dofs as a (cells, dofs per cell) int32 array."""
+    return _cell_array(dofmap.list)
+
+
+def _cell_array(links) -> np.ndarray:
+    """A per-cell table as a (cells, entries) int32 array: an AdjacencyList in 0.5, an array
+    since 0.7 (dofmaps and the geometry's dofmap alike)."""
+    if hasattr(links, "array"):
+        links = links.array.reshape(len(links.offsets) - 1, -1)
+    return np.ascontiguousarray(links, dtype=np.int32)
 
 
 def finalize_pattern(pattern) -> None:

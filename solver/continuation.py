@@ -160,14 +160,15 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
                 ratio = (target / done) ** 0.5
                 target = min(1.0, done * ratio)
-            if (target < MIN_SPEED or ratio < 1.01) and stall and done < FIRST_SPEED:
+            gave_up = target < MIN_SPEED or ratio < 1.01
+            if gave_up and stall and done < FIRST_SPEED:
                 stall = False
                 log.info("  the speed path gave up at %.4g of the scene's speed; on from there "
                          "without the stall test (each try up to %d Newton iterations)", done,
                          STEP_MAX_IT)
                 ratio, target = _first_try(done)
                 continue
-            if target < MIN_SPEED or ratio < 1.01:
+            if gave_up:
                 exit_um = wrap_exit_size(problem.scene) * 1e6
                 again = "" if stall else ", with the stall test and then without it"
                 why = (f"speed continuation{at} stopped at Vt + Vr = {done * speed:.4g} m/s of "

@@ -177,14 +177,14 @@ def test_refinement_study_takes_the_finest_three_converged_levels(failed, expect
     rows = [{"traction_ratio": 0.35 + 0.02 * f**2, "factor": f} for f in factors]
     if failed is not None:
         rows[failed] = None
-    got = rs.finest_three(rows, factors)
+    converged = [(r, f) for r, f in zip(rows, factors) if r is not None]
+    got = rs.finest_three(converged)
     if expect is None:
         assert got is None
         return
     levels, ratio = got
     assert tuple(r["factor"] for r in levels) == expect
     assert ratio == pytest.approx(1.414, rel=1e-3)
-    converged = [(r, f) for r, f in zip(rows, factors) if r is not None]
     text = rs.error_estimate(levels, converged, "traction_ratio", ratio)
     order, limit, default = re.search(
         r"observed order ([\d.]+), extrapolated ([\d.]+), default mesh ([\d.]+)", text).groups()
