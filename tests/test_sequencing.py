@@ -8,7 +8,7 @@ from mpi4py import MPI
 
 from geometry import mesh_counts
 from solver import continuation, sequencing
-from solver.mesh import build_domain, geometry_params
+from solver.mesh import build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import DRY_PREFIX, OutOfReach, SolverError, SteadySolver
 from solver.pipeline import solve_steady, summary
 from solver.problem import TapeProblem
@@ -64,8 +64,11 @@ def test_transfer_of_a_coarser_degree_is_refused():
     ([], True),                                              # the default scene: 3e4 cells
     (["numerics.coarse_mesh=off"], False),
     (["operation.tape_speed=0 m/s"], True),                  # dry: no wrap exit to resolve
-    # auto: 100 um coarse exit cells, 2.4 per foil-bearing exit length (the previous default mesh)
-    (["numerics.h_land_edge=10 um", "numerics.h_wrap_line=50 um"], False),
+    # auto: doubled, 100 um exit cells, 2.4 per foil-bearing exit length (the previous default
+    # mesh); the coarse level's are 54 um instead (COARSE_EXIT_CELLS)
+    (["numerics.h_land_edge=10 um", "numerics.h_wrap_line=50 um"], True),
+    # auto: the scene's own 100 um exit cells, 2.4 per exit length, are the coarse level's too
+    (["numerics.h_wrap_line=100 um"], False),
     (["numerics.h_land_edge=10 um", "numerics.h_wrap_line=50 um", "numerics.coarse_mesh=on"], True),
     (NARROW, False),                                         # auto: too few cells
     (NARROW + ["numerics.coarse_mesh=on"], True),
@@ -92,6 +95,24 @@ def test_coarse_level_doubles_the_sizes_and_steepens_the_grading(growth):
     assert lines[2] <= lines[1] < lines[0]
     if growth < sequencing.COARSE_GROWTH:
         assert lines[2] < 0.85 * lines[1]
+
+
+@pytest.mark.parametrize("overrides, cells", [
+    ([], 244.1 / (2 * 25)),                                  # the default: doubled, 4.9 per length
+    (["operation.tension=1 N"], 216.7 / (2 * 25)),           # doubled, 4.3 (>= EXIT_CELLS)
+    (["numerics.h_wrap_line=35.35 um"], sequencing.COARSE_EXIT_CELLS),  # doubled, 3.5: capped
+    (["operation.tape_speed=1 m/s"], sequencing.COARSE_EXIT_CELLS),     # 134 um long: capped
+    # 106 um long: the scene's own 40 um, not the cap's 23.6 um
+    (["operation.tape_speed=0.5 m/s", "numerics.h_wrap_line=40 um"], 106.6 / 40),
+])
+def test_coarse_wrap_exit_doubles_unless_that_leaves_too_few_cells(overrides, cells):
+    """The coarse level's cells along the wrap exit's length sqrt(2 R h0): the scene's doubled,
+    unless fewer than EXIT_CELLS, then COARSE_EXIT_CELLS of them, never finer than the scene's."""
+    scene = load_scene(None, overrides)
+    coarse = sequencing.coarse_scene(scene)
+    length = sequencing.exit_length(scene)
+    assert length / wrap_exit_size(coarse) == pytest.approx(cells, rel=2e-3)
+    assert wrap_exit_size(scene) <= wrap_exit_size(coarse) <= 2 * wrap_exit_size(scene)
 
 
 @pytest.mark.parametrize("growth_x", [None, 1.2, 2.0])
