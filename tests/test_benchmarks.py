@@ -1,5 +1,5 @@
 """The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py),
-and two_core_ceiling.py's commands and log reading."""
+two_core_ceiling.py's commands and log reading, sequencing_check.py's cases."""
 import importlib.util
 import math
 import re
@@ -191,3 +191,17 @@ def test_refinement_study_takes_the_finest_three_converged_levels(failed, expect
     assert float(order) == pytest.approx(2.0, abs=0.01)  # 1.414 and 0.707: ratios within 3e-4
     assert float(limit) == pytest.approx(0.35, abs=1e-4)
     assert float(default) == pytest.approx(0.37)
+
+
+@pytest.mark.parametrize("speed, tension, factor, expected", [
+    (6.0, 0.7, 1.0, "50.0 um"),   # the default scene: doubled
+    (1.0, 0.7, 1.0, "29.9 um"),   # 134 um exit length: capped at a 4.5th of it
+    (1.0, 0.7, 2.0, "direct"),    # the scene's own 50 um cells hold 2.7 per length
+])
+def test_sequencing_check_says_how_auto_treats_each_case(speed, tension, factor, expected):
+    """sequencing_check.py's cases: the default scene at the speed, tension and sizes times the
+    factor, and the coarse wrap exit "auto" gives it (or that it goes direct)."""
+    check = _script("sequencing_check")
+    overrides = check.case_overrides(speed, tension, factor, [])
+    assert f"operation.tape_speed={speed!r}" in overrides
+    assert check.coarse_exit(overrides) == expected
