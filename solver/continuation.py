@@ -205,13 +205,18 @@ def _first_try(done: float) -> tuple[float, float]:
 def _step(problem, solver, state, rejected: list, tangent, done: float, target: float,
           what: str, rtol: float | None, stall: bool = True) -> SolveInfo:
     """One continuation step to ``target`` (the parameter already set) from ``done``'s converged
-    ``state``: from the prediction (_predict) where one is made, and if that try fails, from the
-    state alone (a prediction can lead Newton astray where the state alone converges), before
-    the path shortens its step. Each failed try is in ``rejected``; the last one's SolverError
-    is raised."""
+    ``state``: from the prediction (_predict) where one is made, and if Newton fails from it, from
+    the state alone (a prediction can lead Newton astray where the state alone converges: 4 of
+    20 such retries over the single-land stress table and the Ch. 4 scenes), before the path
+    shortens its step. A prediction that converges below vacuum is not retried from the state
+    alone (none of 14 such retries there and on the default sizes times 0.707 reached a physical
+    state: 10 went below vacuum too, 4 failed in Newton). Each failed try is in ``rejected``;
+    the last one's SolverError is raised."""
     if _predict(problem, solver, tangent, done, target):
         try:
             return _try(problem, solver, state, rejected, what, rtol, stall)
+        except BelowVacuum:
+            raise
         except SolverError:
             pass  # _try has put the state back
     return _try(problem, solver, state, rejected, what, rtol, stall)
@@ -314,8 +319,12 @@ def _restore(problem, state) -> None:
     problem.u.x.scatter_forward()
 
 
+class BelowVacuum(SolverError):
+    """A converged state whose air pressure falls to vacuum somewhere (check_pressure)."""
+
+
 def check_pressure(problem) -> None:
-    """Raise SolverError if the converged air pressure falls to vacuum (p <= 0) anywhere: the
+    """Raise BelowVacuum if the converged air pressure falls to vacuum (p <= 0) anywhere: the
     density p / pa and the slip length lam_a pa / p have no meaning there, so the state is not
     a solution of the physics, however small its residual. Seen at the wrap exit, where the
     sub-ambient dip of an under-resolved exit grows into an oscillation (runs/recorded/flying_height.txt)."""
@@ -326,7 +335,7 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
-        raise SolverError(
+        raise BelowVacuum(
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
             f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "

@@ -148,3 +148,45 @@ def test_a_converged_step_below_vacuum_is_rejected_and_retried_closer(monkeypatc
     assert [t for t, _ in solver.tries] == [f"{s} of the scene's speed"
                                             for s in ("0.0625", "0.01562", "0.25", "1")]
     assert len(steps) == 3 and len(rejected) == 1
+
+
+
+class _Converging(_Path):
+    """The stand-in whose every try converges (at the state it starts from), recording targets."""
+
+    def solve(self, what, **_):
+        from solver.nonlinear import SolveInfo
+        self.tries.append(what.split(" at ")[1].split(" of ")[0])
+        return SolveInfo(True, 3, "CONVERGED_FNORM_RELATIVE", 3, 3, 0.0)
+
+
+@pytest.mark.parametrize("vacuum", [True, False])
+def test_a_prediction_that_converges_below_vacuum_is_not_tried_again_from_the_state(
+        monkeypatch, vacuum):
+    """The predicted jump 1/16 -> 1 converges below vacuum (as on the coarse level of the
+    default sizes times 0.707): the path shortens its step to 1/4 at once, with no try from the
+    state alone at 1. Any other failure of a predicted try is still tried again from it."""
+    from solver.nonlinear import SolverError
+    scene = load_scene(None, COARSE)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    solver, rejected, calls, predictions = _Converging(problem), [], [], []
+
+    def check(problem):
+        calls.append(1)
+        if len(calls) == 2:  # the second converged try: the predicted one at full speed
+            if vacuum:
+                raise continuation.BelowVacuum("the converged air pressure is -1 Pa <= 0 (test)")
+            raise SolverError("some other failure (test)")
+    predict = continuation._predict
+    monkeypatch.setattr(continuation, "check_pressure", check)
+    monkeypatch.setattr(continuation, "_predict",
+                        lambda *args: predictions.append(predict(*args)) or predictions[-1])
+    steps = continuation._speed(problem, solver, scene, rejected=rejected)
+    if vacuum:
+        assert solver.tries == ["0.0625", "1", "0.25", "1"]
+        assert predictions == [False, True, True, True]
+    else:
+        assert solver.tries == ["0.0625", "1", "1"]  # the second 1 from the state alone
+        assert predictions == [False, True]
+    assert len(rejected) == 1 and len(steps) == len(solver.tries) - 1
