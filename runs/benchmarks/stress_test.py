@@ -21,7 +21,7 @@ continuation steps, wall time, force-balance residual, traction ratio, flying he
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
-_part3 to _part13 and the full-width ones (.txt, .csv); stress_test_part13 is the current
+_part3 to _part14 and the full-width ones (.txt, .csv); stress_test_part14 is the current
 record of the single-land table, stress_test_part14_full_width of the full-width ends.
 """
 from __future__ import annotations
