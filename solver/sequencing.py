@@ -38,8 +38,9 @@ MIN_CELLS = 10_000
 # Where doubling the wrap exit's cells would leave fewer than EXIT_CELLS per exit length
 # sqrt(2 R h0), the coarse level's exit holds this many instead (the default scene's coarse
 # level holds 4.9; with 2.4, the previous default mesh's, it fell below vacuum). Before, such a
-# scene was not sequenced at all and its own mesh took the whole speed path: 1.5-2 times the
-# time at 1.414 times the default sizes and at tape speeds of 0.5-2 m/s (docs/performance.md).
+# scene was not sequenced at all and its own mesh took the whole speed path: 1.3-2.9 times the
+# time at 1.414 and 2 times the default sizes and at tape speeds of 0.5-2 m/s
+# (runs/recorded/sequencing_coarse_exit.txt).
 COARSE_EXIT_CELLS = 4.5
 FOIL_BEARING = 0.643  # h0 = 0.643 R (6 mu U / T')^(2/3), the classical foil bearing (Eq. 1.5.4)
 _DIGITS = 12  # coordinates [m] rounded to 1e-12 m to find the node lines
@@ -136,15 +137,15 @@ def coarse_scene(scene: Scene) -> Scene | None:
     finer than the scene's own). None where that mesh is not valid (a size too coarse for the
     pattern or the wrap)."""
     n = scene.numerics
-    gradings = [f"numerics.growth={max(n.growth, COARSE_GROWTH)!r}"]
+    overrides = scaled_sizes(n, COARSE_FACTOR)
+    overrides.append(f"numerics.growth={max(n.growth, COARSE_GROWTH)!r}")
     if n.growth_x is not None:
-        gradings.append(f"numerics.growth_x={max(n.growth_x, COARSE_GROWTH)!r}")
+        overrides.append(f"numerics.growth_x={max(n.growth_x, COARSE_GROWTH)!r}")
     length, exit_size = exit_length(scene), wrap_exit_size(scene)
     if COARSE_FACTOR * exit_size * EXIT_CELLS > length > 0:
-        capped = max(exit_size, length / COARSE_EXIT_CELLS)
-        gradings.append(f"numerics.h_wrap_exit={capped!r}")
+        overrides.append(f"numerics.h_wrap_exit={max(exit_size, length / COARSE_EXIT_CELLS)!r}")
     try:
-        coarse = build_scene(scene.to_dict(), scaled_sizes(n, COARSE_FACTOR) + gradings)
+        coarse = build_scene(scene.to_dict(), overrides)
         geometry_params(coarse)  # validates the sizes against the pattern and the wrap
     except ValueError:
         return None
