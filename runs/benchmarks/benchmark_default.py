@@ -22,18 +22,26 @@ from pathlib import Path
 RUNS = Path(__file__).resolve().parents[1]
 
 
-def run(ranks: int, overrides: list[str]) -> dict:
+def job(ranks: int, overrides: list[str], *flags: str):
+    """run_full_width.py under ``mpirun -n ranks``, fields off, with ``--set`` ``overrides`` and
+    ``flags``: (its summary, None where it failed; the process's wall time [s]; the process)."""
     with tempfile.TemporaryDirectory() as out:
         args = ["mpirun", "-n", str(ranks), sys.executable, str(RUNS / "run_full_width.py"),
-                "--out", out, "--set", "output.fields=false"]
+                "--out", out, *flags, "--set", "output.fields=false"]
         for item in overrides:
             args += ["--set", item]
         start = time.perf_counter()
         proc = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ))
         wall = time.perf_counter() - start
         if proc.returncode != 0:
-            sys.exit(f"run on {ranks} rank(s) failed:\n{proc.stderr[-2000:]}")
-        summary = json.loads((Path(out) / "summary.json").read_text())
+            return None, wall, proc
+        return json.loads((Path(out) / "summary.json").read_text()), wall, proc
+
+
+def run(ranks: int, overrides: list[str]) -> dict:
+    summary, wall, proc = job(ranks, overrides)
+    if summary is None:
+        sys.exit(f"run on {ranks} rank(s) failed:\n{proc.stderr[-2000:]}")
     summary["process_wall_s"] = wall
     return summary
 

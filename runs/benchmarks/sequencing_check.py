@@ -16,16 +16,13 @@ Recorded output: runs/recorded/sequencing_coarse_exit.txt.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 RUNS = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(RUNS.parent))
+sys.path.insert(0, str(RUNS / "benchmarks"))
+import benchmark_default  # noqa: E402  (its launcher)
 from solver import refinement, sequencing  # noqa: E402  (the rule itself; each run is its own mpirun)
 from solver.mesh import wrap_exit_size  # noqa: E402
 from solver.scene import load_scene  # noqa: E402
@@ -34,19 +31,12 @@ AGREE = 1e-6  # relative, both figures: the two paths reach the same discrete st
 
 
 def job(ranks: int, overrides: list[str]) -> tuple[dict | None, float, str]:
-    """(summary or None, wall s, the run's last stderr line where it failed)."""
-    with tempfile.TemporaryDirectory() as out:
-        args = ["mpirun", "-n", str(ranks), sys.executable, str(RUNS / "run_full_width.py"),
-                "--out", out, "--quiet", "--set", "output.fields=false"]
-        for item in overrides:
-            args += ["--set", item]
-        start = time.perf_counter()
-        proc = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ))
-        wall = time.perf_counter() - start
-        if proc.returncode != 0:
-            lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("error")] or [""]
-            return None, wall, f"exit {proc.returncode}: {lines[-1][:200]}"
-        return json.loads((Path(out) / "summary.json").read_text()), wall, ""
+    """(summary or None, wall s, the run's last error line where it failed)."""
+    summary, wall, proc = benchmark_default.job(ranks, overrides, "--quiet")
+    if summary is not None:
+        return summary, wall, ""
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("error")] or [""]
+    return None, wall, f"exit {proc.returncode}: {lines[-1][:200]}"
 
 
 def case_overrides(speed: float, tension: float, factor: float, extra: list[str]) -> list[str]:
