@@ -205,3 +205,17 @@ def test_sequencing_check_says_how_auto_treats_each_case(speed, tension, factor,
     overrides = check.case_overrides(speed, tension, factor, [])
     assert f"operation.tape_speed={speed!r}" in overrides
     assert check.coarse_exit(overrides) == expected
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["--speeds", "-1"], "operation.tape_speed"),
+    (["--factors", "0"], "numerics.h_land_edge"),
+    (["--set", "numerics.max_it=-3"], "numerics.max_it"),
+])
+def test_sequencing_check_refuses_bad_input_before_any_run(monkeypatch, capsys, argv, name):
+    check = _script("sequencing_check")
+    monkeypatch.setattr(check.sys, "argv", ["sequencing_check.py", *argv])
+    monkeypatch.setattr(check.benchmark_default, "job", lambda *_: pytest.fail("a run started"))
+    with pytest.raises(SystemExit) as exit_info:
+        check.main()
+    assert exit_info.value.code == 2 and name in capsys.readouterr().err

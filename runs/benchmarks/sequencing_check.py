@@ -25,7 +25,7 @@ sys.path.insert(0, str(RUNS / "benchmarks"))
 import benchmark_default  # noqa: E402  (its launcher)
 from solver import refinement, sequencing  # noqa: E402  (the rule itself; each run is its own mpirun)
 from solver.mesh import wrap_exit_size  # noqa: E402
-from solver.scene import load_scene  # noqa: E402
+from solver.scene import SceneError, load_scene  # noqa: E402
 
 AGREE = 1e-6  # relative, both figures: the two paths reach the same discrete state
 
@@ -61,6 +61,13 @@ def main() -> int:
     parser.add_argument("--ranks", type=int, default=2)
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
+    try:  # every case's scene, before any run
+        for factor in args.factors:
+            for tension in args.tensions:
+                for speed in args.speeds:
+                    load_scene(None, case_overrides(speed, tension, factor, args.overrides))
+    except SceneError as err:
+        parser.error(str(err))
     print(f"# sequencing_check.py --ranks {args.ranks}; coarse_mesh auto against off")
     print("| V m/s | T N | mesh factor | exit length um | auto: coarse exit | Newton its auto / off "
           "| job s auto / off | traction auto | flying height nm auto | rel. diff traction, flying h |")
