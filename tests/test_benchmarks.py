@@ -204,7 +204,7 @@ def test_sequencing_check_says_how_auto_treats_each_case(speed, tension, factor,
     check = _script("sequencing_check")
     overrides = check.case_overrides(speed, tension, factor, [])
     assert f"operation.tape_speed={speed!r}" in overrides
-    assert check.coarse_exit(overrides) == expected
+    assert check.coarse_exit(check.load_scene(None, overrides)) == expected
 
 
 @pytest.mark.parametrize("argv, name", [

@@ -150,7 +150,6 @@ def test_a_converged_step_below_vacuum_is_rejected_and_retried_closer(monkeypatc
     assert len(steps) == 3 and len(rejected) == 1
 
 
-
 class _Converging(_Path):
     """The stand-in whose every try converges (at the state it starts from), recording targets."""
 

@@ -22,7 +22,8 @@ from pathlib import Path
 RUNS = Path(__file__).resolve().parents[1]
 
 
-def job(ranks: int, overrides: list[str], *flags: str):
+def job(ranks: int, overrides: list[str], *flags: str) -> tuple[dict | None, float,
+                                                                 subprocess.CompletedProcess]:
     """run_full_width.py under ``mpirun -n ranks``, fields off, with ``--set`` ``overrides`` and
     ``flags``: (its summary, None where it failed; the process's wall time [s]; the process)."""
     with tempfile.TemporaryDirectory() as out:

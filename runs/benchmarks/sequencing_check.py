@@ -16,6 +16,7 @@ Recorded output: runs/recorded/sequencing_coarse_exit.txt.
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 from pathlib import Path
 
@@ -45,12 +46,20 @@ def case_overrides(speed: float, tension: float, factor: float, extra: list[str]
             + refinement.scaled_sizes(base.numerics, factor))
 
 
-def coarse_exit(overrides: list[str]) -> str:
-    """How "auto" treats the scene: 'direct' or the coarse level's wrap exit [um]."""
-    scene = load_scene(None, overrides)
+def coarse_exit(scene) -> str:
+    """How "auto" treats ``scene``: 'direct' or the coarse level's wrap exit [um]."""
     if not sequencing.applies(scene):
         return "direct"
     return f"{1e6 * wrap_exit_size(sequencing.coarse_scene(scene)):.1f} um"
+
+
+def cases(args) -> list[tuple]:
+    """(speed, tension, factor, overrides, scene) of every case, each scene validated (SceneError)."""
+    out = []
+    for factor, tension, speed in itertools.product(args.factors, args.tensions, args.speeds):
+        overrides = case_overrides(speed, tension, factor, args.overrides)
+        out.append((speed, tension, factor, overrides, load_scene(None, overrides)))
+    return out
 
 
 def main() -> int:
@@ -62,10 +71,7 @@ def main() -> int:
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
     try:  # every case's scene, before any run
-        for factor in args.factors:
-            for tension in args.tensions:
-                for speed in args.speeds:
-                    load_scene(None, case_overrides(speed, tension, factor, args.overrides))
+        todo = cases(args)
     except SceneError as err:
         parser.error(str(err))
     print(f"# sequencing_check.py --ranks {args.ranks}; coarse_mesh auto against off")
@@ -73,23 +79,20 @@ def main() -> int:
           "| job s auto / off | traction auto | flying height nm auto | rel. diff traction, flying h |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     bad = 0
-    for factor in args.factors:
-        for tension in args.tensions:
-            for speed in args.speeds:
-                ov = case_overrides(speed, tension, factor, args.overrides)
-                length = 1e6 * sequencing.exit_length(load_scene(None, ov))
-                (a, ta, why_a), (o, to, why_o) = (job(args.ranks, ov + [f"numerics.coarse_mesh={m}"])
-                                                  for m in ("auto", "off"))
-                head = f"| {speed:g} | {tension:g} | {factor:g} | {length:.0f} | {coarse_exit(ov)} "
-                if a is None or o is None:
-                    bad += 1
-                    print(head + f"| failed: auto {why_a or 'ok'}; off {why_o or 'ok'} | {ta:.1f} / {to:.1f} | | | |")
-                    continue
-                diff = [abs(a[k] / o[k] - 1) for k in ("traction_ratio", "flying_height_m")]
-                bad += max(diff) > AGREE
-                print(head + f"| {a['solver']['newton_iterations']} / {o['solver']['newton_iterations']} "
-                      f"| {ta:.1f} / {to:.1f} | {a['traction_ratio']:.5f} | {1e9 * a['flying_height_m']:.1f} "
-                      f"| {diff[0]:.1e}, {diff[1]:.1e} |", flush=True)
+    for speed, tension, factor, ov, scene in todo:
+        (a, ta, why_a), (o, to, why_o) = (job(args.ranks, ov + [f"numerics.coarse_mesh={m}"])
+                                          for m in ("auto", "off"))
+        head = (f"| {speed:g} | {tension:g} | {factor:g} | {1e6 * sequencing.exit_length(scene):.0f} "
+                f"| {coarse_exit(scene)} ")
+        if a is None or o is None:
+            bad += 1
+            print(head + f"| failed: auto {why_a or 'ok'}; off {why_o or 'ok'} | {ta:.1f} / {to:.1f} | | | |")
+            continue
+        diff = [abs(a[k] / o[k] - 1) for k in ("traction_ratio", "flying_height_m")]
+        bad += max(diff) > AGREE
+        print(head + f"| {a['solver']['newton_iterations']} / {o['solver']['newton_iterations']} "
+              f"| {ta:.1f} / {to:.1f} | {a['traction_ratio']:.5f} | {1e9 * a['flying_height_m']:.1f} "
+              f"| {diff[0]:.1e}, {diff[1]:.1e} |", flush=True)
     print(f"{bad} case(s) failed or disagree" if bad else "every case converged both ways, to the same figures")
     return 1 if bad else 0
 
