@@ -21,7 +21,7 @@ STAMP := $(VENV)/.groovefoil-installed
 NP ?= 2
 OUT ?= results
 
-.PHONY: setup system venv test test-serial test-mpi test-long run clean
+.PHONY: setup system test test-serial test-mpi test-long run clean
 
 setup: $(STAMP)
 
