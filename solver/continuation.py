@@ -340,4 +340,6 @@ def check_pressure(problem) -> None:
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
             f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "
             f"um now, numerics.h_wrap_line at the entry; try half of it), or lower the speed or "
-            f"raise the tension.")
+            f"raise the tension. Past a land where the tape rests on the asperities the suction "
+            f"is set by the film floor (air.film_floor = {problem.scene.air.film_floor * 1e9:g} nm "
+            f"now): a larger one lifts it, a change of the model (README, Film floor).")

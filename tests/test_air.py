@@ -136,7 +136,7 @@ def test_a_state_below_vacuum_is_refused(grooved):
     if comm.rank == comm.size - 1 and n:
         problem.p.x.array[n // 2] = -2 * scene.air.ambient_pressure / scene.belt_wrap_pressure
     try:
-        with pytest.raises(SolverError, match=r"Pa <= 0 at .*numerics\.h_wrap_exit"):
+        with pytest.raises(SolverError, match=r"Pa <= 0 at .*numerics\.h_wrap_exit.*air\.film_floor = 10 nm"):
             check_pressure(problem)
     finally:
         problem.p.x.array[:] = saved
