@@ -1,5 +1,6 @@
 """The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py),
-two_core_ceiling.py's commands and log reading, sequencing_check.py's cases."""
+two_core_ceiling.py's commands and log reading, sequencing_check.py's cases, film_floor_study.py's
+table and input checks."""
 import importlib.util
 import math
 import re
@@ -218,4 +219,49 @@ def test_sequencing_check_refuses_bad_input_before_any_run(monkeypatch, capsys, 
     monkeypatch.setattr(check.benchmark_default, "job", lambda *_: pytest.fail("a run started"))
     with pytest.raises(SystemExit) as exit_info:
         check.main()
+    assert exit_info.value.code == 2 and name in capsys.readouterr().err
+
+
+def _film_floor_study(monkeypatch):
+    monkeypatch.syspath_prepend(str(SCRIPT.parents[1]))  # it imports refinement_study from runs/
+    spec = importlib.util.spec_from_file_location(
+        "film_floor_study", SCRIPT.parents[1] / "film_floor_study.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _figures(traction, forces, low=-3.0):
+    return {"traction_ratio": traction, "flying_height_m": 2.6e-6, "air_overpressure_over_bwp_centre": 1.08,
+            "lands": [{"contact_force_N": v} for v in forces], "air_overpressure_min_over_bwp": low,
+            "air_pressure_min_point_m": [5.4e-3, 1.26e-2], "mesh": {"dofs": {"w": 3, "p": 2}},
+            "solver": {"newton_iterations": 24}}
+
+
+def test_film_floor_study_changes_are_relative_to_the_scenes_own_floor(monkeypatch):
+    """film_floor_study.relative: each figure's relative change, and the land forces' largest
+    change over the lands relative to the largest force; the row marks the reference."""
+    ffs = _film_floor_study(monkeypatch)
+    ref, other = _figures(0.35, [2.0, 4.0, 2.0]), _figures(0.357, [2.1, 4.0, 1.8])
+    change = ffs.relative(other, ref)
+    assert change["traction_ratio"] == pytest.approx(0.02)
+    assert change["flying_height_m"] == pytest.approx(0.0)
+    assert change["lands"] == pytest.approx(0.2 / 4.0)
+    assert ffs.relative(ref, None) == {}
+    assert "0.3570 (+2.00 %)" in ffs.row(40.0, 1.0, other, change, -0.5, 12.0)
+    assert "0.3500 (ref)" in ffs.row(10.0, 1.0, ref, {}, None, 12.0, own=True)
+    assert "0.3570 (-)" in ffs.row(40.0, 0.5, other, {}, None, 12.0)  # own floor failed there
+
+
+@pytest.mark.parametrize("argv, name", [
+    (["--floors", "0"], "air.film_floor"),
+    (["--factors", "0"], "numerics.h_land_edge"),
+    (["--set", "operation.tension=-1"], "operation.tension"),
+])
+def test_film_floor_study_refuses_bad_input_before_any_run(monkeypatch, capsys, argv, name):
+    ffs = _film_floor_study(monkeypatch)
+    monkeypatch.setattr(ffs.sys, "argv", ["film_floor_study.py", *argv])
+    monkeypatch.setattr(ffs, "level", lambda *_: pytest.fail("a run started"))
+    with pytest.raises(SystemExit) as exit_info:
+        ffs.main()
     assert exit_info.value.code == 2 and name in capsys.readouterr().err
