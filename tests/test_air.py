@@ -140,3 +140,34 @@ def test_a_state_below_vacuum_is_refused(grooved):
             check_pressure(problem)
     finally:
         problem.p.x.array[:] = saved
+
+
+@pytest.mark.slow
+def test_the_film_floor_enters_the_reynolds_coefficients(grooved):
+    """air.film_floor (the problem's h_floor) is what the film sees where the tape rests on the
+    asperities: from the converged state, Newton with the floor 4 times larger lifts the smallest
+    pressure (the suction past the edge land's contact spot) by far more than it moves the
+    traction ratio. On this coarse mesh the suction is weak (-1.20 -> -1.18 BWP, traction the same
+    to 4 digits); on the default mesh 10 -> 40 nm gave -8.9 -> -3.2 BWP against +1.75 % traction
+    (README, Film floor; runs/recorded/film_floor_default.txt)."""
+    from solver.nonlinear import SteadySolver
+    scene, result, figures = grooved
+    problem = result.problem
+    saved = problem.u.x.array.copy()
+    problem.c["h_floor"].value = 4 * scene.air.film_floor
+    solver = SteadySolver(problem, rtol=scene.numerics.rtol)
+    try:
+        info = solver.solve("the floor times 4")
+        raised = summary(result)
+    finally:
+        solver.destroy()
+        problem.c["h_floor"].value = scene.air.film_floor
+        problem.u.x.array[:] = saved
+        problem.sync()
+    assert info.converged
+    low, low4 = figures["air_overpressure_min_over_bwp"], raised["air_overpressure_min_over_bwp"]
+    traction, traction4 = figures["traction_ratio"], raised["traction_ratio"]
+    assert low < low4 < 0
+    change = abs(traction4 / traction - 1)
+    assert change < 0.1
+    assert (low4 - low) / abs(low) > 5 * change
