@@ -9,8 +9,9 @@ the wrap) the film coefficients use the smoothed max(h, floor); what flows there
 floor, not by the Reynolds equation (PHYSICS.md asks for this sensitivity). For every floor [nm]
 and mesh factor (every [numerics] size times it, as refinement_study.py), one row: traction
 ratio, flying height, wrap-centre overpressure and the land contact forces, each relative to the
-scene's own floor at the same factor; the smallest (p - pa)/BWP anywhere and its change from the
-coarser factor before it (the same floor); Newton iterations and time. A level that does not
+scene's own floor at the same factor (solved first, whether --floors lists it or not); the
+smallest (p - pa)/BWP anywhere and its change from the coarser factor before it (the same
+floor); Newton iterations and time. A level that does not
 converge is a row that says why, and the script exits with status 1. Recorded output for the
 default scene: runs/recorded/film_floor_default.txt.
 """
@@ -92,8 +93,10 @@ def main() -> int:
     say("| floor nm | factor | dofs | Newton | traction ratio | flying height nm | (p-pa)/BWP centre "
         "| land contact forces | min (p-pa)/BWP anywhere | its change from the coarser level | time s |")
     say("|---|---|---|---|---|---|---|---|---|---|---|")
+    own = next((v for v in args.floors if abs(v - own) <= 1e-9 * own), own)
+    floors = [own] + sorted(v for v in args.floors if v != own)  # the reference first, always
     results, failed = {}, 0
-    for floor in sorted(args.floors, key=lambda v: (abs(v - own) > 1e-9 * own, v)):  # own first
+    for floor in floors:
         previous = None
         for factor in args.factors:
             f, t, why = level(args.scene, args.overrides + [floor_override(floor)], factor)
@@ -103,14 +106,14 @@ def main() -> int:
                 previous = None
                 continue
             results[floor, factor] = f
-            is_own = abs(floor - own) <= 1e-9 * own
+            is_own = floor == own
             ref = None if is_own else results.get((own, factor))
             low = f["air_overpressure_min_over_bwp"]
             say(row(floor, factor, f, relative(f, ref), None if previous is None else low - previous,
                     t, own=is_own))
             previous = low
     if failed:
-        say(f"\n{failed} of {len(args.floors) * len(args.factors)} levels did not converge.")
+        say(f"\n{failed} of {len(floors) * len(args.factors)} levels did not converge.")
     return 1 if failed else 0
 
 

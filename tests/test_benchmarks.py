@@ -265,3 +265,22 @@ def test_film_floor_study_refuses_bad_input_before_any_run(monkeypatch, capsys, 
     with pytest.raises(SystemExit) as exit_info:
         ffs.main()
     assert exit_info.value.code == 2 and name in capsys.readouterr().err
+
+
+def test_film_floor_study_solves_the_scenes_own_floor_first(monkeypatch, capsys):
+    """The reference (the scene's 10 nm) is solved first even where --floors leaves it out, and
+    each other floor's row is relative to it at the same factor."""
+    ffs = _film_floor_study(monkeypatch)
+    calls = []
+
+    def level(scene, overrides, factor):
+        floor = float(overrides[-1].split("=")[1].split()[0])
+        calls.append((floor, factor))
+        return _figures(0.35 * (1 + 0.001 * floor), [2.0, 4.0], low=-9.0 + floor / 10), 1.0, ""
+    monkeypatch.setattr(ffs, "level", level)
+    monkeypatch.setattr(ffs.sys, "argv", ["film_floor_study.py", "--floors", "40", "--factors", "1", "0.707"])
+    assert ffs.main() == 0
+    assert calls == [(10.0, 1.0), (10.0, 0.707), (40.0, 1.0), (40.0, 0.707)]
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 40 | 1 |")]
+    if ffs.MPI.COMM_WORLD.rank == 0:  # the table is printed there
+        assert len(lines) == 1 and f"({100 * (1.040 / 1.010 - 1):+.2f} %)" in lines[0]
