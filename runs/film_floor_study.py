@@ -36,15 +36,18 @@ def floor_override(floor_nm: float) -> str:
 
 def relative(f: dict, ref: dict | None) -> dict:
     """Relative changes of FIGURES and of the land contact forces (the largest change over the
-    lands, relative to the largest force) of ``f`` against ``ref`` (None: nothing to compare)."""
+    lands, relative to the largest force) of ``f`` against ``ref`` (None: nothing to compare).
+    Where the reference is 0 (no traction, no contact) the change is absolute, under the key
+    with "_abs" appended."""
     if ref is None:
         return {}
-    out = {k: (f[k] - ref[k]) / abs(ref[k]) for k in FIGURES}
     forces = [land["contact_force_N"] for land in f["lands"]]
     ref_forces = [land["contact_force_N"] for land in ref["lands"]]
-    scale = max(abs(v) for v in ref_forces)
-    out["lands"] = max(abs(a - b) for a, b in zip(forces, ref_forces)) / scale
-    return out
+    pairs = {k: (f[k] - ref[k], abs(ref[k])) for k in FIGURES}
+    pairs["lands"] = (max(abs(a - b) for a, b in zip(forces, ref_forces)),
+                      max(abs(v) for v in ref_forces))
+    return {k if scale > 0 else f"{k}_abs": diff / scale if scale > 0 else diff
+            for k, (diff, scale) in pairs.items()}
 
 
 def row(floor_nm: float, factor: float, f: dict, change: dict, low_change: float | None, t: float,
@@ -54,9 +57,11 @@ def row(floor_nm: float, factor: float, f: dict, change: dict, low_change: float
     smallest (p - pa)/BWP from the coarser level (None: the first level of this floor)."""
     empty = "ref" if own else "-"
 
-    def pct(key):
-        return f"{100 * change[key]:+.2f} %" if key in change else empty
-    lands = f"{100 * change['lands']:.2f} %" if "lands" in change else empty
+    def pct(key, sign="+"):
+        if f"{key}_abs" in change:
+            return f"{change[key + '_abs']:{sign}.3g} from 0"
+        return f"{100 * change[key]:{sign}.2f} %" if key in change else empty
+    lands = pct("lands", sign="")
     low = f["air_overpressure_min_over_bwp"]
     y_low = 1e3 * f["air_pressure_min_point_m"][1]
     step = "" if low_change is None else f"{low_change:+.3f}"

@@ -284,3 +284,15 @@ def test_film_floor_study_solves_the_scenes_own_floor_first(monkeypatch, capsys)
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 40 | 1 |")]
     if ffs.MPI.COMM_WORLD.rank == 0:  # the table is printed there
         assert len(lines) == 1 and f"({100 * (1.040 / 1.010 - 1):+.2f} %)" in lines[0]
+
+
+def test_film_floor_study_says_a_change_from_zero_in_absolute_terms(monkeypatch):
+    """A reference of 0 (a land the air lifts: traction 0, no contact force) gives the absolute
+    change, not a division by zero (the (600, 50) um cell's 0 traction did)."""
+    ffs = _film_floor_study(monkeypatch)
+    ref, other = _figures(0.0, [0.0, 0.0]), _figures(0.002, [0.0, 0.001])
+    change = ffs.relative(other, ref)
+    assert change["traction_ratio_abs"] == pytest.approx(0.002) and change["lands_abs"] == pytest.approx(0.001)
+    assert change["flying_height_m"] == pytest.approx(0.0)
+    text = ffs.row(40.0, 1.0, other, change, None, 1.0)
+    assert "0.0020 (+0.002 from 0)" in text and "| 0.001 from 0 |" in text
