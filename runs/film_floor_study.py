@@ -12,8 +12,9 @@ ratio, flying height, wrap-centre overpressure and the land contact forces, each
 scene's own floor at the same factor (solved first, whether --floors lists it or not); the
 smallest (p - pa)/BWP anywhere and its change from the coarser factor before it (the same
 floor); Newton iterations and time. A level that does not
-converge is a row that says why, and the script exits with status 1. Recorded output for the
-default scene: runs/recorded/film_floor_default.txt.
+converge is a row that says why, and the script exits with status 1. Recorded output: the
+default scene, runs/recorded/film_floor_default.txt; the (50, 450) and (600, 50) um single-land
+cells, runs/recorded/film_floor_single_land.txt.
 """
 from __future__ import annotations
 
