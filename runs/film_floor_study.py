@@ -24,11 +24,9 @@ import sys
 
 from mpi4py import MPI
 
-from refinement_study import level
+from refinement_study import FIGURES, level
 from solver.refinement import scaled_sizes
 from solver.scene import SceneError, load_scene
-
-FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 
 
 def floor_override(floor_nm: float) -> str:
@@ -74,12 +72,14 @@ def row(floor_nm: float, factor: float, f: dict, change: dict, low_change: float
 
 
 def checked(args) -> float:
-    """The scene's own floor [nm], every (floor, factor) scene validated first (SceneError)."""
+    """The scene's own floor [nm] (the listed value where --floors holds it), every (floor,
+    factor) scene validated first (SceneError)."""
     base = load_scene(args.scene, args.overrides)
     for floor, factor in itertools.product(args.floors, args.factors):
         load_scene(args.scene, args.overrides + [floor_override(floor)]
                    + scaled_sizes(base.numerics, factor))
-    return base.air.film_floor * 1e9
+    own = base.air.film_floor * 1e9
+    return next((v for v in args.floors if abs(v - own) <= 1e-9 * own), own)
 
 
 def main() -> int:
@@ -99,7 +99,6 @@ def main() -> int:
     say("| floor nm | factor | dofs | Newton | traction ratio | flying height nm | (p-pa)/BWP centre "
         "| land contact forces | min (p-pa)/BWP anywhere | its change from the coarser level | time s |")
     say("|---|---|---|---|---|---|---|---|---|---|---|")
-    own = next((v for v in args.floors if abs(v - own) <= 1e-9 * own), own)
     floors = [own] + sorted(v for v in args.floors if v != own)  # the reference first, always
     results, failed = {}, 0
     for floor in floors:

@@ -14,8 +14,8 @@ wp = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(wp)
 
 
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, SCRIPT.parent / f"{name}.py")
+def _script(name: str, folder: Path = SCRIPT.parent):
+    spec = importlib.util.spec_from_file_location(name, folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -160,20 +160,12 @@ def test_failure_reason_is_the_error_line_not_a_progress_line():
     assert wp._reason(proc) == "error: speed continuation stopped at 1.5 m/s"
 
 
-def _refinement_study():
-    spec = importlib.util.spec_from_file_location(
-        "refinement_study", SCRIPT.parents[1] / "refinement_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize("failed, expect", [
     (None, (1.0, 0.707, 0.5)), (4, (1.414, 1.0, 0.707)), (3, None), (0, (1.0, 0.707, 0.5))])
 def test_refinement_study_takes_the_finest_three_converged_levels(failed, expect):
     """A failed level (None) is left out; the three must be refined by one ratio (factors 2,
     1.414, 1, 0.707, 0.5 without 0.707 leave 1.414, 1, 0.5: two ratios, no estimate)."""
-    rs = _refinement_study()
+    rs = _script("refinement_study", SCRIPT.parents[1])
     factors = [2.0, 1.414, 1.0, 0.707, 0.5]
     rows = [{"traction_ratio": 0.35 + 0.02 * f**2, "factor": f} for f in factors]
     if failed is not None:
@@ -224,11 +216,7 @@ def test_sequencing_check_refuses_bad_input_before_any_run(monkeypatch, capsys, 
 
 def _film_floor_study(monkeypatch):
     monkeypatch.syspath_prepend(str(SCRIPT.parents[1]))  # it imports refinement_study from runs/
-    spec = importlib.util.spec_from_file_location(
-        "film_floor_study", SCRIPT.parents[1] / "film_floor_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _script("film_floor_study", SCRIPT.parents[1])
 
 
 def _figures(traction, forces, low=-3.0):
