@@ -14,7 +14,8 @@ smallest (p - pa)/BWP anywhere and its change from the coarser factor before it 
 floor); Newton iterations and time. A level that does not
 converge is a row that says why, and the script exits with status 1. Recorded output: the
 default scene, runs/recorded/film_floor_default.txt; the (50, 450) and (600, 50) um single-land
-cells, runs/recorded/film_floor_single_land.txt.
+cells, runs/recorded/film_floor_single_land.txt; the (250, 250) um full width,
+runs/recorded/film_floor_ch4_250_250.txt.
 """
 from __future__ import annotations
 

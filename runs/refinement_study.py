@@ -36,7 +36,9 @@ from solver.scene import load_scene
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 
 
-def level(path, overrides, factor):
+def level(path, overrides, factor, extra=None):
+    """(summary figures, seconds, why it failed or "") of the scene at ``factor`` times its mesh
+    sizes; ``extra(result)``, a dict, is added to the figures."""
     base = load_scene(path, overrides)
     sizes = scaled_sizes(base.numerics, factor)
     start = time.perf_counter()
@@ -47,6 +49,8 @@ def level(path, overrides, factor):
     figures = summary(result)
     elapsed = time.perf_counter() - start
     figures["oscillation"] = centre_land_profile(result)
+    if extra is not None:
+        figures.update(extra(result))
     return figures, elapsed, ""
 
 

@@ -260,3 +260,45 @@ def contact_pattern(problem, data: Owned, land: int, x: float, threshold: float 
         return ContactPattern(1, corners, 0.0, cell)
     width = float(y[inner].max() - y[inner].min())
     return ContactPattern(2 if width <= cell else 3, corners, width, cell)
+
+
+@dataclass
+class EdgeContact:
+    """The contact at a land's lower edge, across the land at one x."""
+    clearance_m: float    # h at the edge
+    width_m: float        # how far from the edge h < sigma (0: no contact)
+    seal_width_m: float   # how far from the edge h < the film floor (0: none)
+    edge_cell_m: float    # the edge cell's size across the land (two node gaps: Q2)
+
+
+def _width_below(s: np.ndarray, h: np.ndarray, level: float) -> float:
+    """How far from s[0] the nodal h stays below ``level`` (linear between nodes; 0 where h[0]
+    is not below it, s[-1] where h never reaches it)."""
+    if not h[0] < level:
+        return 0.0
+    out = np.flatnonzero(h >= level)
+    if not out.size:
+        return float(s[-1])
+    k = out[0]
+    return float(s[k - 1] + (level - h[k - 1]) * (s[k] - s[k - 1]) / (h[k] - h[k - 1]))
+
+
+def edge_contact(problem, data: Owned, land: int, x: float) -> EdgeContact:
+    """The contact of land ``land`` at its lower edge, on the node column nearest to ``x``: where
+    the air lifts the land's interior, this strip of a few um carries all its contact, and the
+    band of it where h is below the film floor seals the air over the land (README, Ch. 4)."""
+    comm = problem.domain.comm
+    _, y0, y1 = problem.domain.lands[land]
+    xs = np.concatenate(comm.allgather(data.x))
+    x_col = xs[np.argmin(np.abs(xs - x))]
+    on = (data.land == land) & np.isclose(data.x, x_col, rtol=0, atol=1e-12)
+    s = np.concatenate(comm.allgather(data.y[on])) - y0
+    h = np.concatenate(comm.allgather(data.h[on]))
+    s, first = np.unique(s, return_index=True)
+    h = h[first]
+    lower = s <= 0.5 * (y1 - y0)
+    s, h = s[lower], h[lower]
+    scene = problem.scene
+    return EdgeContact(float(h[0]), _width_below(s, h, scene.contact.engagement_height),
+                       _width_below(s, h, scene.air.film_floor),
+                       float(s[2] - s[0]) if s.size > 2 else float("nan"))

@@ -171,3 +171,59 @@ def test_the_film_floor_enters_the_reynolds_coefficients(grooved):
     change = abs(traction4 / traction - 1)
     assert change < 0.1
     assert (low4 - low) / abs(low) > 5 * change
+
+
+@pytest.mark.parametrize("edge_clearance, slope, width, seal", [
+    (-20e-9, 30e-3, 110e-9 / 30e-3, 1e-6),  # sunk 20 nm into the land edge, 30 nm per um
+    (5e-9, 10e-3, 8.5e-6, 0.5e-6),          # touching, the film below its floor
+    (60e-9, 10e-3, 3e-6, 0.0),              # touching, the film above its floor
+    (120e-9, 10e-3, 0.0, 0.0),              # clear of the land: no contact
+])
+def test_edge_contact_width_is_where_the_clearance_reaches_sigma(edge_clearance, slope, width, seal):
+    """metrics.edge_contact on a column of nodes with h linear across the land: the clearance at
+    the edge, the exact crossings of sigma = 90 nm (contact) and of the 10 nm film floor (seal),
+    the edge cell (two node gaps), the nodes of the land's upper half and of other columns and
+    lands left out."""
+    from types import SimpleNamespace
+    y0 = 1e-3
+    s = np.array([0, 1, 2, 3.5, 5, 7, 9, 50, 100, 150]) * 1e-6
+    h = edge_clearance + slope * s
+    h[s > 100e-6] = -1.0  # the upper half: its edge is not this one
+    x = np.full(s.size, 2e-3)
+    data = SimpleNamespace(x=np.r_[x, x + 1e-4, x], y=np.r_[y0 + s, y0 + s, y0 + s],
+                           h=np.r_[h, h - 1.0, h - 1.0], land=np.r_[np.zeros(s.size, int),
+                                                                    np.zeros(s.size, int),
+                                                                    np.ones(s.size, int)])
+    problem = SimpleNamespace(domain=SimpleNamespace(comm=MPI.COMM_WORLD,
+                                                     lands=[(0, y0, y0 + 200e-6), (1, y0, y0 + 200e-6)]),
+                              scene=SimpleNamespace(contact=SimpleNamespace(engagement_height=90e-9),
+                                                    air=SimpleNamespace(film_floor=10e-9)))
+    e = metrics.edge_contact(problem, data, 0, 2.01e-3)
+    assert e.clearance_m == pytest.approx(edge_clearance)
+    assert e.width_m == pytest.approx(width, rel=1e-12, abs=1e-18)
+    assert e.seal_width_m == pytest.approx(seal, rel=1e-12, abs=1e-18)
+    assert e.edge_cell_m == pytest.approx(2e-6)
+
+
+@pytest.mark.slow
+def test_edge_contact_of_the_solved_state(grooved):
+    """On the coarse default scene the centre land at the wrap centre rests on its edge: the
+    clearance there is the clearance field's, below sigma, and the field reaches sigma where the
+    edge contact ends (the P2 field against the linear crossing: within 15 % of sigma)."""
+    from solver.pipeline import _clearance_function, flying_point
+    scene, result, _ = grooved
+    t = result.domain.tags
+    _, y_f = flying_point(result)
+    land = next(k for k, (_, y0, y1) in enumerate(result.domain.lands) if y0 <= y_f <= y1)
+    x_c = 0.5 * (t.wrap_start + t.wrap_end)
+    e = metrics.edge_contact(result.problem, result.data, land, x_c)
+    sigma = scene.contact.engagement_height
+    assert e.clearance_m < sigma and 0 < e.width_m < e.edge_cell_m * 4
+    assert (e.seal_width_m > 0) == (e.clearance_m < scene.air.film_floor) and e.seal_width_m < e.width_m
+    y0 = result.domain.lands[land][1]
+    xs = np.concatenate(MPI.COMM_WORLD.allgather(result.data.x))
+    x_col = xs[np.argmin(np.abs(xs - x_c))]
+    h = metrics.point_values(_clearance_function(result.problem),
+                             np.array([[x_col, y0], [x_col, y0 + e.width_m]]))
+    assert h[0] == pytest.approx(e.clearance_m, rel=1e-9, abs=1e-15)
+    assert h[1] == pytest.approx(sigma, rel=0.15)

@@ -1,6 +1,6 @@
 """The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py),
 two_core_ceiling.py's commands and log reading, sequencing_check.py's cases, film_floor_study.py's
-table and input checks."""
+and traction_budget.py's tables and input checks."""
 import importlib.util
 import math
 import re
@@ -241,20 +241,6 @@ def test_film_floor_study_changes_are_relative_to_the_scenes_own_floor(monkeypat
     assert "0.3570 (-)" in ffs.row(40.0, 0.5, other, {}, None, 12.0)  # own floor failed there
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["--floors", "0"], "air.film_floor"),
-    (["--factors", "0"], "numerics.h_land_edge"),
-    (["--set", "operation.tension=-1"], "operation.tension"),
-])
-def test_film_floor_study_refuses_bad_input_before_any_run(monkeypatch, capsys, argv, name):
-    ffs = _film_floor_study(monkeypatch)
-    monkeypatch.setattr(ffs.sys, "argv", ["film_floor_study.py", *argv])
-    monkeypatch.setattr(ffs, "level", lambda *_: pytest.fail("a run started"))
-    with pytest.raises(SystemExit) as exit_info:
-        ffs.main()
-    assert exit_info.value.code == 2 and name in capsys.readouterr().err
-
-
 def test_film_floor_study_solves_the_scenes_own_floor_first(monkeypatch, capsys):
     """The reference (the scene's 10 nm) is solved first even where --floors leaves it out, and
     each other floor's row is relative to it at the same factor."""
@@ -284,3 +270,83 @@ def test_film_floor_study_says_a_change_from_zero_in_absolute_terms(monkeypatch)
     assert change["flying_height_m"] == pytest.approx(0.0)
     text = ffs.row(40.0, 1.0, other, change, None, 1.0)
     assert "0.0020 (+0.002 from 0)" in text and "| 0.001 from 0 |" in text
+
+
+def _traction_budget(monkeypatch):
+    monkeypatch.syspath_prepend(str(SCRIPT.parents[1]))  # it imports refinement_study from runs/
+    return _script("traction_budget", SCRIPT.parents[1])
+
+
+def _budget_figures(contact, air, hoop=0.005, belt_wrap=0.33, width=4e-6):
+    return {"force_balance_N": {"belt_wrap": belt_wrap, "contact": contact, "air": air, "hoop": hoop,
+                                "supports": belt_wrap - contact - air - hoop},
+            "traction_ratio": contact / belt_wrap, "mesh": {"dofs": {"w": 3, "p": 2}},
+            "solver": {"newton_iterations": 30},
+            "edge": {"clearance_m": -12e-9, "width_m": width, "seal_width_m": 0.7e-6, "edge_cell_m": 5e-6}}
+
+
+def test_traction_budget_amplifies_the_airs_change_by_air_over_contact(monkeypatch):
+    """traction_budget.budget: the shares of the belt-wrap load and air / contact; row: where the
+    air takes load from the contact (the supports and the hoop unchanged) the traction ratio
+    changes by -(air / contact) times the air's relative change."""
+    tb = _traction_budget(monkeypatch)
+    coarse, fine = _budget_figures(0.033, 0.2915), _budget_figures(0.0317, 0.2928)
+    b = tb.budget(coarse)
+    assert b["air"] == pytest.approx(0.2915 / 0.33) and b["contact"] == pytest.approx(0.1)
+    assert b["amplification"] == pytest.approx(0.2915 / 0.033)
+    assert sum(b[k] for k in ("air", "contact", "hoop", "supports")) == pytest.approx(1.0)
+    d_tr, d_air = 0.0317 / 0.033 - 1, 0.2928 / 0.2915 - 1
+    text = tb.row(0.5, fine, coarse, 1.0)
+    assert f"| {100 * d_tr:+.2f} % | {100 * d_air:+.3f} % | {d_tr / d_air:.1f} |" in text
+    assert d_tr / d_air == pytest.approx(-b["amplification"], rel=0.01)
+    assert "| 4.00 | 0.70 | 5.00 (0.80) |" in text and "| - | - | - |" in tb.row(1.0, coarse, None, 1.0)
+    assert tb.budget(_budget_figures(0.0, 0.3))["amplification"] == math.inf
+
+
+def test_traction_budget_scales_the_sizes_it_is_told(monkeypatch):
+    from solver.scene import load_scene
+    tb = _traction_budget(monkeypatch)
+    n = load_scene(None).numerics
+    edges = tb.size_overrides(n, 0.5, "edges")
+    assert edges == [f"numerics.h_land_edge={n.h_land_edge * 0.5!r}"]  # h_groove_edge unset
+    assert len(tb.size_overrides(n, 0.5, "all")) == 6
+    calls = []
+    monkeypatch.setattr(tb, "refinement_level", lambda *args, extra: calls.append(args) or (None, 0.0, ""))
+    tb.level(None, ["operation.tension=0.5 N"], 0.5, "edges")
+    tb.level(None, ["operation.tension=0.5 N"], 0.5, "all")
+    assert calls == [(None, ["operation.tension=0.5 N", *edges], 1.0),
+                     (None, ["operation.tension=0.5 N"], 0.5)]
+
+
+@pytest.mark.parametrize("script, argv, name", [
+    ("film_floor_study", ["--floors", "0"], "air.film_floor"),
+    ("film_floor_study", ["--factors", "0"], "numerics.h_land_edge"),
+    ("film_floor_study", ["--set", "operation.tension=-1"], "operation.tension"),
+    ("traction_budget", ["--factors", "0"], "--factors"),
+    ("traction_budget", ["--set", "numerics.h_land_edge=-1 um"], "numerics.h_land_edge"),
+    ("traction_budget", ["--set", "operation.tension=-1"], "operation.tension"),
+    ("traction_budget", ["--sizes", "lands"], "--sizes"),
+])
+def test_studies_refuse_bad_input_before_any_run(monkeypatch, capsys, script, argv, name):
+    """film_floor_study.py and traction_budget.py: exit 2, naming the parameter, before a solve."""
+    module = {"film_floor_study": _film_floor_study, "traction_budget": _traction_budget}[script](monkeypatch)
+    monkeypatch.setattr(module.sys, "argv", [f"{script}.py", *argv])
+    monkeypatch.setattr(module, "level", lambda *_: pytest.fail("a run started"))
+    with pytest.raises(SystemExit) as exit_info:
+        module.main()
+    assert exit_info.value.code == 2 and name in capsys.readouterr().err
+
+
+def test_traction_budget_says_which_level_failed_and_exits_1(monkeypatch, capsys):
+    tb = _traction_budget(monkeypatch)
+    results = iter([(_budget_figures(0.033, 0.29), 1.0, ""), (None, 2.0, "DIVERGED_LINE_SEARCH"),
+                    (_budget_figures(0.032, 0.291), 1.0, "")])
+    monkeypatch.setattr(tb, "level", lambda *_: next(results))
+    monkeypatch.setattr(tb.sys, "argv", ["traction_budget.py", "--factors", "1", "0.707", "0.5"])
+    assert tb.main() == 1
+    out = capsys.readouterr().out
+    if tb.MPI.COMM_WORLD.rank == 0:
+        assert "| 0.707 | did not converge after 2.0 s: DIVERGED_LINE_SEARCH |" in out
+        assert "1 of 3 levels did not converge" in out
+        last = [line for line in out.splitlines() if line.startswith("| 0.5 |")][0]
+        assert "| - | - | - |" in last  # no change across the failed level
