@@ -196,6 +196,21 @@ def check_supported(scene) -> None:
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
 
 
+REMAINDER = 3.0  # air / contact above which the report says the traction ratio is a remainder
+
+
+def load_line(balance: dict) -> str:
+    """Who carries the belt-wrap load, in words (``balance``: summary.json's force_balance_N)."""
+    from solver.metrics import load_shares
+    b = load_shares(balance)
+    line = (f"belt-wrap load carried by: air {100 * b['air']:.1f} %, contact {100 * b['contact']:.1f} %, "
+            f"hoop stiffness {100 * b['hoop']:.1f} %, supports {100 * b['supports']:.1f} %")
+    if b["amplification"] > REMAINDER:
+        line += (f"; the traction ratio is a remainder: its relative error is about "
+                 f"{b['amplification']:.3g} times the air load's (README, Ch. 4)")
+    return line
+
+
 def report(figures: dict, out_dir: Path, say) -> None:
     from solver.mesh import EXIT_CELLS
     s = figures["solver"]
@@ -212,6 +227,7 @@ def report(figures: dict, out_dir: Path, say) -> None:
         f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
         f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "
         f"{figures['force_balance_residual']:.2e}")
+    say(load_line(figures["force_balance_N"]))
     cells = figures["mesh"].get("wrap_exit_cells")
     if cells is not None and cells < EXIT_CELLS:
         say(f"warning: the wrap exit (sqrt(2 R h) = {figures['mesh']['wrap_exit_length_m'] * 1e6:.0f} "

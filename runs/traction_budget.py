@@ -45,12 +45,8 @@ def size_overrides(numerics, factor: float, which: str) -> list[str]:
 
 
 def budget(f: dict) -> dict:
-    """Shares of the wrap's belt-wrap load (summary.json's force_balance_N) and the air-to-contact
-    ratio that amplifies the air's relative error in the traction ratio (inf without contact)."""
-    fb = f["force_balance_N"]
-    shares = {k: fb[k] / fb["belt_wrap"] for k in ("air", "contact", "hoop", "supports")}
-    shares["amplification"] = fb["air"] / fb["contact"] if fb["contact"] > 0 else float("inf")
-    return shares
+    """metrics.load_shares of the figures ``f``."""
+    return metrics.load_shares(f["force_balance_N"])
 
 
 def edge_contact(result) -> dict:

@@ -183,6 +183,17 @@ def force_balance(problem, data: Owned) -> ForceBalance:
     return ForceBalance(bwp * area, contact, air, -hoop, supports)
 
 
+def load_shares(balance: dict) -> dict:
+    """Shares of the belt-wrap load that the air, the contact, the hoop stiffness and the
+    supports carry (``balance``: summary.json's force_balance_N), and air / contact (inf
+    without contact). The traction ratio is the contact's share, so where the air carries
+    several times more, a relative error e of the air's moves it by about -(air / contact) e
+    (README, Ch. 4: 8.5-8.7 times observed on the (250, 250) um roller)."""
+    shares = {k: balance[k] / balance["belt_wrap"] for k in ("air", "contact", "hoop", "supports")}
+    shares["amplification"] = balance["air"] / balance["contact"] if balance["contact"] > 0 else float("inf")
+    return shares
+
+
 def centre_line_overpressure(problem) -> float:
     """max over the wrap-centre line of (p - pa) / BWP (0 without air), from the Q1 nodes of the
     node column nearest the wrap centre."""

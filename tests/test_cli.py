@@ -60,6 +60,25 @@ def test_writes_summary_with_every_key(two_rank_run):
     assert {"index", "y_min_m", "y_max_m", "contact_line_load_N_per_m", "air_line_load_N_per_m",
             "contact_force_N", "air_force_N"} <= set(land)
     assert "traction ratio" in proc.stdout
+    contact = summary["force_balance_N"]["contact"] / summary["force_balance_N"]["belt_wrap"]
+    assert f"belt-wrap load carried by: air 0.0 %, contact {100 * contact:.1f} %" in proc.stdout
+    assert "remainder" not in proc.stdout  # no air at rest
+
+
+@pytest.mark.parametrize("air, contact, remainder", [
+    (0.2915, 0.033, "about 8.83 times the air load's"),  # (250, 250) um: 88 % air, 10 % contact
+    (0.139, 0.119, None),                                # (300, 500) um: 1.16
+    (0.3, 0.0, "about inf times"),                       # lifted off: no traction left at all
+])
+def test_report_says_who_carries_the_load_and_when_traction_is_a_remainder(air, contact, remainder):
+    sys.path.insert(0, str(SCRIPT.parent))
+    from run_full_width import load_line
+    balance = {"belt_wrap": 0.33, "air": air, "contact": contact, "hoop": 0.005,
+               "supports": 0.33 - air - contact - 0.005}
+    line = load_line(balance)
+    assert line.startswith(f"belt-wrap load carried by: air {100 * air / 0.33:.1f} %, "
+                           f"contact {100 * contact / 0.33:.1f} %, hoop stiffness 1.5 %")
+    assert (remainder in line) if remainder else "remainder" not in line
 
 
 def test_progress_lines_once_from_rank_0(two_rank_run):
