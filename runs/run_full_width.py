@@ -205,7 +205,7 @@ def load_line(balance: dict) -> str:
     b = load_shares(balance)
     line = (f"belt-wrap load carried by: air {100 * b['air']:.1f} %, contact {100 * b['contact']:.1f} %, "
             f"hoop stiffness {100 * b['hoop']:.1f} %, supports {100 * b['supports']:.1f} %")
-    if b["amplification"] > REMAINDER:
+    if REMAINDER < b["amplification"] < float("inf"):  # inf: nothing in contact, no ratio to err
         line += (f"; the traction ratio is a remainder: its relative error is about "
                  f"{b['amplification']:.3g} times the air load's (README, Ch. 4)")
     return line

@@ -68,7 +68,7 @@ def test_writes_summary_with_every_key(two_rank_run):
 @pytest.mark.parametrize("air, contact, remainder", [
     (0.2915, 0.033, "about 8.83 times the air load's"),  # (250, 250) um: 88 % air, 10 % contact
     (0.139, 0.119, None),                                # (300, 500) um: 1.16
-    (0.3, 0.0, "about inf times"),                       # lifted off: no traction left at all
+    (0.3, 0.0, None),                                    # lifted off: no traction to err in
 ])
 def test_report_says_who_carries_the_load_and_when_traction_is_a_remainder(air, contact, remainder):
     sys.path.insert(0, str(SCRIPT.parent))
