@@ -240,6 +240,17 @@ def nodal_contact_pressure(problem, data: Owned) -> np.ndarray:
     return np.where(data.land >= 0, law + np.maximum(data.reaction, 0.0) / safe, 0.0)
 
 
+def _land_column(problem, data: Owned, land: int, x: float, *fields: np.ndarray) -> tuple:
+    """(y [m], then each nodal field of ``fields``) on the dofs of land ``land`` on the node
+    column nearest to ``x``, gathered on every rank and sorted by y."""
+    comm = problem.domain.comm
+    xs = np.concatenate(comm.allgather(data.x))
+    x_col = xs[np.argmin(np.abs(xs - x))]
+    on = (data.land == land) & np.isclose(data.x, x_col, rtol=0, atol=1e-12)
+    y, first = np.unique(np.concatenate(comm.allgather(data.y[on])), return_index=True)
+    return (y, *(np.concatenate(comm.allgather(f[on]))[first] for f in fields))
+
+
 @dataclass
 class ContactPattern:
     """Where a land touches, across the land at one x (the closed form's three states)."""
@@ -252,16 +263,7 @@ class ContactPattern:
 def contact_pattern(problem, data: Owned, land: int, x: float, threshold: float = 0.5) -> ContactPattern:
     """Classify the contact of land ``land`` on the node column nearest to ``x``: a node is in
     contact where its nodal pressure exceeds ``threshold`` * BWP."""
-    comm = problem.domain.comm
-    xs = comm.allgather(data.x)
-    x_col = min(np.concatenate(xs), key=lambda xi: abs(xi - x))
-    on = (data.land == land) & np.isclose(data.x, x_col, rtol=0, atol=1e-12)
-    y = np.concatenate(comm.allgather(data.y[on]))
-    f = np.concatenate(comm.allgather(nodal_contact_pressure(problem, data)[on]))
-    order = np.argsort(y)
-    y, f = y[order], f[order]
-    y, unique = np.unique(y, return_index=True)
-    f = f[unique]
+    y, f = _land_column(problem, data, land, x, nodal_contact_pressure(problem, data))
     active = f > threshold * problem.scene.belt_wrap_pressure
     corners = bool(active[0] and active[-1])
     inner = active.copy()
@@ -298,15 +300,9 @@ def edge_contact(problem, data: Owned, land: int, x: float) -> EdgeContact:
     """The contact of land ``land`` at its lower edge, on the node column nearest to ``x``: where
     the air lifts the land's interior, this strip of a few um carries all its contact, and the
     band of it where h is below the film floor seals the air over the land (README, Ch. 4)."""
-    comm = problem.domain.comm
     _, y0, y1 = problem.domain.lands[land]
-    xs = np.concatenate(comm.allgather(data.x))
-    x_col = xs[np.argmin(np.abs(xs - x))]
-    on = (data.land == land) & np.isclose(data.x, x_col, rtol=0, atol=1e-12)
-    s = np.concatenate(comm.allgather(data.y[on])) - y0
-    h = np.concatenate(comm.allgather(data.h[on]))
-    s, first = np.unique(s, return_index=True)
-    h = h[first]
+    y, h = _land_column(problem, data, land, x, data.h)
+    s = y - y0
     lower = s <= 0.5 * (y1 - y0)
     s, h = s[lower], h[lower]
     scene = problem.scene
