@@ -43,7 +43,10 @@ MIN_CELLS = 10_000
 # (runs/recorded/sequencing_coarse_exit.txt).
 COARSE_EXIT_CELLS = 4.5
 FOIL_BEARING = 0.643  # h0 = 0.643 R (6 mu U / T')^(2/3), the classical foil bearing (Eq. 1.5.4)
-_DIGITS = 12  # coordinates [m] rounded to 1e-12 m to find the node lines
+# Coordinates [m] closer than this are one node line. Rounding them to 1e-12 m instead (until
+# 2026-12-22) split a line whose coordinates, a rounding error apart, straddled a rounding
+# boundary: (500, 300) um at 0.707 of the default sizes, 742 node lines found for 741.
+_LINE_GAP = 1e-10
 
 
 def _owned(space, values):
@@ -53,10 +56,12 @@ def _owned(space, values):
 
 
 def _lines(t):
-    """The distinct node lines of the coordinates ``t`` [m] (the mean of each group equal to
-    1e-12 m) and each coordinate's line index."""
-    _, index = np.unique(np.round(t, _DIGITS), return_inverse=True)
-    index = index.ravel()
+    """The distinct node lines of the coordinates ``t`` [m] (the mean of each group of
+    coordinates less than _LINE_GAP apart, in increasing order) and each coordinate's line index."""
+    order = np.argsort(t, kind="stable")
+    sorted_index = np.cumsum(np.r_[True, np.diff(t[order]) > _LINE_GAP]) - 1
+    index = np.empty(len(t), dtype=np.int64)
+    index[order] = sorted_index
     return np.bincount(index, weights=t) / np.bincount(index), index
 
 

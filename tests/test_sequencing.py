@@ -53,6 +53,17 @@ def test_transfer_is_exact_for_tensor_polynomials(degree):
         assert err < 1e-10 * np.abs(exact).max()
 
 
+def test_node_lines_a_rounding_error_apart_are_one_line():
+    """Coordinates one ulp apart across a 1e-12 m rounding boundary (2.5000000005 mm: the
+    rounding to 12 digits, until 2026-12-22, made two lines of them and refused the transfer of
+    (500, 300) um at 0.707 of the default sizes) are one line; lines 50 nm apart stay two."""
+    a = 2.5000000005e-3
+    t = np.array([np.nextafter(a, 0), 1e-3, a, np.nextafter(a, 1), 1e-3 + 5e-8, 0.0])
+    lines, index = sequencing._lines(t)
+    np.testing.assert_allclose(lines, [0.0, 1e-3, 1e-3 + 5e-8, a], rtol=1e-15, atol=0)
+    assert index.tolist() == [3, 1, 3, 3, 2, 0]
+
+
 def test_transfer_of_a_coarser_degree_is_refused():
     coarse = _problem([])
     with pytest.raises(ValueError, match="not a degree-3 Lagrange field"):
