@@ -23,6 +23,7 @@ MIN_SPEED = 1e-5         # give up below this fraction
 STEP_MAX_IT = 15         # Newton iterations per continuation step before it is retried
 MAX_RATIO = 16.0         # largest speed ratio between continuation steps
 STEP_RTOL = 1e-5         # intermediate states are only starting points: solve them loosely
+PLATEAU_ACCEPT = 1e-3    # ... and one that stalls 1000 times below its start is one (nonlinear.PLATEAU)
 # Asperity compliance P0 [Pa] of the dry and speed paths when the scene's is softer: with soft
 # asperities the speed path fails (1e3 Pa at 0.2 of 6 m/s, DIVERGED_MAX_IT, with the wrap exit
 # at 50 or 12.5 um) or crawls (100 Pa: no end after 52 minutes), while from the converged state
@@ -230,7 +231,8 @@ def _try(problem, solver, state, rejected: list, what: str, rtol: float | None,
     is put back, and the error is raised again for the path to shorten its step."""
     start_try = time.perf_counter()
     try:
-        info = solver.solve(what, max_it=STEP_MAX_IT, stall=stall, rtol=rtol)
+        info = solver.solve(what, max_it=STEP_MAX_IT, stall=stall, rtol=rtol,
+                            accept=PLATEAU_ACCEPT if rtol == STEP_RTOL else 0.0)
         check_pressure(problem)
     except SolverError as err:
         rejected.append(_rejected(solver, start_try))

@@ -84,6 +84,13 @@ STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
 # stress_test_part10.txt). A stall below the same bound is convergence too; a stall on a plateau
 # above it (the full width's soft asperities at 2e-10) is still a stall.
 CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
+# A loose solve (an intermediate state, a starting point: ``accept`` > 0) that stalls on a
+# plateau at most ``accept`` times its initial residual norm is taken as converged there
+# (reported as CONVERGED_ITS): Newton has found the state that plateau stands for, and what
+# follows solves from it. On (500, 300) um at 0.707 of the default sizes the coarse level's full
+# speed plateaus at 6e-9 - 1.5e-8 from 1e-5 - 2e-4 (its STEP_RTOL target: 1e-10 - 2e-9); retried
+# closer every time, the path gave up at 0.95 of the speed and the direct path took 116 s.
+PLATEAU = PETSc.SNES.ConvergedReason.CONVERGED_ITS
 TANGENT_EPS = 1e-6  # relative step of the forward difference of the residual in a parameter
 # Chord steps (numerics.jacobian_reuse, default REUSE_START): a Newton step whose residual norm
 # fell by at least a factor 1 / REUSE_START makes the next step reuse its Jacobian's
@@ -264,7 +271,7 @@ class SteadySolver:
             snes.setFromOptions()
             self.snes = snes
             self._history: list[float] = []
-            self._stall = False
+            self._stall, self._accept = False, 0.0
             self._scale = 0.0  # the largest initial residual norm of the converged solves so far
             self._reuse = 0.0 if vi else reuse
             self._chord = False  # the last step reused a factorisation
@@ -316,7 +323,9 @@ class SteadySolver:
             return reasons.DIVERGED_MAX_IT
         if (self._stall and it >= STALL_WINDOW
                 and fnorm > STALL_FACTOR * self._history[it - STALL_WINDOW]):
-            return CONVERGED_ON_PATH if on_path else STALLED
+            if on_path:
+                return CONVERGED_ON_PATH
+            return PLATEAU if fnorm <= self._accept * self._history[0] else STALLED
         return reasons.ITERATING
 
     def _J(self, snes, x, A, P):
@@ -400,14 +409,15 @@ class SteadySolver:
             release_default_options(self.prefix)
 
     def solve(self, what: str = "steady solve", rtol: float | None = None,
-              max_it: int | None = None, stall: bool = False) -> SolveInfo:
+              max_it: int | None = None, stall: bool = False, accept: float = 0.0) -> SolveInfo:
         """Solve from the problem's current state; raise SolverError if SNES fails.
 
         ``rtol`` and ``max_it`` change the tolerances for this solve only; ``stall`` stops it
-        early when the residual stalls (continuation steps, which are retried closer)."""
+        early when the residual stalls (continuation steps, which are retried closer), unless
+        it stalls at most ``accept`` times its initial norm (PLATEAU: converged)."""
         saved = self.snes.getTolerances()
         self.snes.setTolerances(rtol=rtol or saved[0], max_it=max_it or saved[3])
-        self._stall, self.reused = stall, 0
+        self._stall, self._accept, self.reused = stall, accept, 0
         try:
             return self._solve(what)
         finally:

@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 from coarse import COARSE
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from solver.mesh import geometry_params
 from solver.pipeline import solve_steady, summary
@@ -223,6 +224,46 @@ def test_stall_test_stops_a_creeping_newton_step(stall):
         assert solver.snes.getIterationNumber() == (STALL_WINDOW if stall else 8)
     finally:
         solver.destroy()
+
+
+@pytest.mark.parametrize("plateau, accept, expected", [
+    (7e-8, 1e-3, "PLATEAU"),   # stalls 1400 times below its start: a starting point
+    (2e-7, 1e-3, "STALLED"),   # stalls only 500 times below it
+    (7e-8, 0.0, "STALLED"),    # a final solve (accept 0): a stall is a stall
+])
+def test_a_loose_step_that_plateaus_far_below_its_start_is_converged(plateau, accept, expected):
+    """SteadySolver._converged on a residual history that falls 1e-4 -> 1e-7 and then creeps
+    (less than a factor 2 over STALL_WINDOW iterations): with ``accept`` (a continuation step
+    solved to STEP_RTOL) a plateau at most accept times the initial norm is converged
+    (nonlinear.PLATEAU); above it, or with accept 0, it is the stall that retries closer."""
+    from types import SimpleNamespace
+
+    from solver import nonlinear
+    norms = [1e-4, 1e-7, 0.95e-7 * plateau / 7e-8, 0.9e-7 * plateau / 7e-8, plateau]
+    fake = SimpleNamespace(_history=[], _stall=True, _accept=accept, _path_rtol=1e-9, _scale=1.0,
+                           _chord=False)
+    snes = SimpleNamespace(getTolerances=lambda: (1e-5, 1e-50, 0.0, 15))
+    reasons = [nonlinear.SteadySolver._converged(fake, snes, it, (1.0, 1.0, f)) for it, f in enumerate(norms)]
+    assert reasons[:-1] == [PETSc.SNES.ConvergedReason.ITERATING] * (len(norms) - 1)
+    assert reasons[-1] == getattr(nonlinear, expected)
+    assert (reasons[-1] > 0) == (expected == "PLATEAU")
+
+
+def test_only_loose_continuation_steps_accept_a_plateau(monkeypatch):
+    """continuation._try asks the solver to accept a plateau (PLATEAU_ACCEPT) on the steps it
+    solves to STEP_RTOL, the starting points, and never on a step to the final tolerance."""
+    from solver import continuation
+    calls = []
+
+    class Recorder:
+        def solve(self, what, **kwargs):
+            calls.append(kwargs)
+            return what
+    monkeypatch.setattr(continuation, "check_pressure", lambda problem: None)
+    continuation._try(None, Recorder(), None, [], "loose", continuation.STEP_RTOL)
+    continuation._try(None, Recorder(), None, [], "final", None)
+    assert [c["accept"] for c in calls] == [continuation.PLATEAU_ACCEPT, 0.0]
+    assert calls[0]["rtol"] == continuation.STEP_RTOL and calls[1]["rtol"] is None
 
 
 def test_a_solve_that_starts_converged_on_its_path_takes_no_newton_step():
