@@ -21,8 +21,9 @@ continuation steps, wall time, force-balance residual, traction ratio, flying he
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
-_part3 to _part14 and the full-width ones (.txt, .csv); stress_test_part14 is the current
-record of the single-land table, stress_test_part14_full_width of the full-width ends.
+_part3 to _part14 and the full-width ones (.txt, .csv, to _part15_full_width); stress_test_part14
+is the current record of the single-land table (rerun unchanged at the plateau rule of
+2026-12-22), stress_test_part15_full_width of the full-width ends.
 """
 from __future__ import annotations
 
