@@ -25,7 +25,7 @@ import sys
 
 from mpi4py import MPI
 
-from refinement_study import FIGURES, level
+from refinement_study import FIGURES, failure_row, level
 from solver.refinement import scaled_sizes
 from solver.scene import SceneError, load_scene
 
@@ -108,7 +108,7 @@ def main() -> int:
             f, t, why = level(args.scene, args.overrides + [floor_override(floor)], factor)
             if f is None:
                 failed += 1
-                say(f"| {floor:g} | {factor:g} | did not converge after {t:.1f} s: {why} |")
+                say(failure_row(t, why, floor, factor))
                 previous = None
                 continue
             results[floor, factor] = f

@@ -36,6 +36,11 @@ from solver.scene import load_scene
 FIGURES = ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre")
 
 
+def failure_row(seconds: float, why: str, *labels: float) -> str:
+    """The table row of a level that did not converge: its labels (factor, floor, ...), then why."""
+    return "".join(f"| {v:g} " for v in labels) + f"| did not converge after {seconds:.1f} s: {why} |"
+
+
 def level(path, overrides, factor, extra=None):
     """(summary figures, seconds, why it failed or "") of the scene at ``factor`` times its mesh
     sizes; ``extra(result)``, a dict, is added to the figures."""
@@ -136,7 +141,7 @@ def main() -> None:
         rows.append(f)
         if f is None:
             failed += 1
-            say(f"| {factor:g} | did not converge after {t:.1f} s: {why} |")
+            say(failure_row(t, why, factor))
             continue
         say(row(factor, f, t))
     converged = [(r, fac) for r, fac in zip(rows, args.factors) if r is not None]

@@ -27,9 +27,10 @@ import sys
 
 from mpi4py import MPI
 
+from refinement_study import failure_row
 from refinement_study import level as refinement_level
 from solver import metrics
-from solver.pipeline import flying_point
+from solver.pipeline import centre_land
 from solver.refinement import mesh_sizes, scaled_overrides
 from solver.scene import SceneError, load_scene
 
@@ -52,9 +53,8 @@ def budget(f: dict) -> dict:
 def edge_contact(result) -> dict:
     """{"edge": metrics.edge_contact of the centre land (the flying point's) at the wrap centre}."""
     t = result.domain.tags
-    _, y_f = flying_point(result)
-    land = next(k for k, (_, y0, y1) in enumerate(result.domain.lands) if y0 <= y_f <= y1)
-    e = metrics.edge_contact(result.problem, result.data, land, 0.5 * (t.wrap_start + t.wrap_end))
+    e = metrics.edge_contact(result.problem, result.data, centre_land(result.domain),
+                             0.5 * (t.wrap_start + t.wrap_end))
     return {"edge": dataclasses.asdict(e)}
 
 
@@ -115,7 +115,7 @@ def main() -> int:
         f, t, why = level(args.scene, args.overrides, factor, args.sizes)
         if f is None:
             failed += 1
-            say(f"| {factor:g} | did not converge after {t:.1f} s: {why} |")
+            say(failure_row(t, why, factor))
             previous = None
             continue
         say(row(factor, f, previous, t))

@@ -117,11 +117,17 @@ def flying_point(result: SteadyResult) -> tuple[float, float]:
     return _flying_point(result.domain)
 
 
-def _flying_point(domain: Domain) -> tuple[float, float]:
+def centre_land(domain: Domain) -> int:
+    """Index into domain.lands of the land whose centre is nearest the tape centre."""
     t = domain.tags
     y_mid = 0.5 * (t.y_min + t.y_max)
-    centres = [0.5 * (y0 + y1) for _, y0, y1 in t.lands]
-    return 0.5 * (t.wrap_start + t.wrap_end), min(centres, key=lambda y: abs(y - y_mid))
+    return min(range(len(t.lands)), key=lambda k: abs(0.5 * (t.lands[k][1] + t.lands[k][2]) - y_mid))
+
+
+def _flying_point(domain: Domain) -> tuple[float, float]:
+    t = domain.tags
+    _, y0, y1 = t.lands[centre_land(domain)]
+    return 0.5 * (t.wrap_start + t.wrap_end), 0.5 * (y0 + y1)
 
 
 def summary(result: SteadyResult) -> dict:
