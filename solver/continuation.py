@@ -1,5 +1,5 @@
 """Continuation paths to the steady state: contact stiffness (rigid model), then speed, then
-(soft asperities) the contact compliance at full speed.
+at full speed the contact compliance (soft asperities) and the film floor (a thin one).
 
 Every step warm-starts from the last converged state, moved along its tangent in the logarithm
 of the parameter (_predict). The speed grows geometrically (the film thickness grows like
@@ -31,6 +31,12 @@ PLATEAU_ACCEPT = 1e-3    # ... and one that stalls 1000 times below its start is
 # (runs/recorded/stress_test_part3.txt).
 STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
+# Film floor [m] of the speed path when the scene's is thinner; below it the floor comes down at
+# full speed by at most FLOOR_RATIO a step. On the (250, 250) um full width at its 2 um mesh the
+# speed path at 2.5 nm stalled at 0.16 of the speed (467 s); see docs/performance.md, "The film
+# floor's continuation", for what the path does there and on the default scene.
+FLOOR_START = 10e-9
+FLOOR_RATIO = 2.0
 # A speed path that gives up with the stall test (a try stopped once its residual falls by less
 # than a factor 2 over 3 Newton iterations, nonlinear.STALL_WINDOW) before it has reached
 # FIRST_SPEED, at lift-off, goes on once from its last converged state without it: each try then
@@ -64,22 +70,27 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     steps, rejected, solver = [], [], None
     soft = (problem.with_air and not problem.rigid and start_fraction == 0.0
             and scene.contact.compliance < STIFF_COMPLIANCE)
+    thin = problem.with_air and start_fraction == 0.0 and scene.air.film_floor < FLOOR_START
     if soft:
         problem.set_compliance(STIFF_COMPLIANCE)
+    if thin:
+        problem.set_film_floor(FLOOR_START)
     try:
         if start_fraction == 0.0:
             problem.set_speed(0.0)
             steps = dry(problem, n, final=not problem.with_air and not loose)
         if problem.with_air:
             solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
-            at = (f" at P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's "
-                  f"contact.compliance = {scene.contact.compliance:g} Pa)") if soft else ""
             steps += _speed(problem, solver, scene, start_fraction, rejected,
-                            final=not soft and not loose, at=at)
+                            final=not (soft or thin or loose), at=_start_settings(scene, soft, thin))
         if soft:
-            steps += _compliance(problem, solver, scene.contact.compliance, rejected, final=not loose)
+            steps += _compliance(problem, solver, scene.contact.compliance, rejected,
+                                 final=not (thin or loose))
+        if thin:
+            steps += film_floor_path(problem, solver, scene.air.film_floor, rejected, final=not loose)
     finally:
         problem.set_compliance(scene.contact.compliance)  # also after a failure
+        problem.set_film_floor(scene.air.film_floor)
         if solver is not None:
             solver.destroy()
     last, tried = steps[-1], steps + rejected
@@ -88,6 +99,15 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
                      sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
                      rejected_steps=len(rejected),
                      reused_jacobians=sum(s.reused_jacobians for s in tried))
+
+
+def _start_settings(scene, soft: bool, thin: bool) -> str:
+    """The settings the speed path runs under instead of the scene's, for its messages."""
+    at = [f"P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's contact.compliance = "
+          f"{scene.contact.compliance:g} Pa)"] if soft else []
+    at += [f"a film floor of {FLOOR_START * 1e9:g} nm (the start for the scene's air.film_floor = "
+           f"{scene.air.film_floor * 1e9:g} nm)"] if thin else []
+    return "".join(f" at {a}" if i == 0 else f" and {a}" for i, a in enumerate(at))
 
 
 def dry(problem, n, final: bool) -> list[SolveInfo]:
@@ -270,38 +290,62 @@ def _destroy(vec) -> None:
 
 
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
-    """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa], geometrically: steps of up
-    to COMPLIANCE_RATIO, a failed one (or one below vacuum) undone and retried with the square
-    root of the ratio it tried; predicted in ln P0 like the speed path's steps (_step).
-    ``final`` False: the state at the goal is solved to STEP_RTOL too."""
+    """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa] (_descend, steps of up to
+    COMPLIANCE_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
+    def out_of_reach(done, err):
+        # err's own advice (a finer mesh) does not hold here: only its diagnosis
+        return (f"compliance continuation at full speed stopped at P0 = {done:.4g} Pa of {goal:.4g} "
+                f"Pa: {err.diagnosis} Softer asperities than P0 = {done:.4g} Pa are out of reach of "
+                f"this scene on this mesh (on the full width the outermost lands' edge contact, where "
+                f"the air film sits at its floor, stops the path, and finer land edges stop it "
+                f"sooner: README, stress test). Use a stiffer contact.compliance "
+                f"(-{solver.prefix}snes_monitor shows the Newton steps).")
+    return _descend(problem, solver, problem.set_compliance, STIFF_COMPLIANCE, goal, COMPLIANCE_RATIO,
+                    lambda value: f"P0 = {value:.4g} Pa", out_of_reach, rejected, final)
+
+
+def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
+    """At full speed, the film floor from FLOOR_START down to ``goal`` [m] (_descend, steps of up
+    to FLOOR_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
+    def out_of_reach(done, err):
+        return (f"film-floor continuation at full speed stopped at air.film_floor = {done * 1e9:.4g} "
+                f"nm of {goal * 1e9:.4g} nm: {err.diagnosis} Floors below {done * 1e9:.4g} nm are "
+                f"out of reach of this scene on this mesh: where the tape rests on the asperities "
+                f"the floored film carries the flow past the contact spot, and the thinner it is the "
+                f"deeper the suction there (README, Film floor). Use a larger air.film_floor "
+                f"(-{solver.prefix}snes_monitor shows the Newton steps).")
+    return _descend(problem, solver, problem.set_film_floor, FLOOR_START, goal, FLOOR_RATIO,
+                    lambda value: f"film floor = {value * 1e9:.4g} nm", out_of_reach, rejected, final)
+
+
+def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: float, label,
+             out_of_reach, rejected: list, final: bool) -> list[SolveInfo]:
+    """At full speed, a parameter (``set_value``) from ``start``, where the speed path ran, down to
+    ``goal`` geometrically: steps of up to ``max_ratio``, a failed one (or one below vacuum) undone
+    and retried with the square root of the ratio it tried; predicted in the parameter's logarithm
+    like the speed path's steps (_step). ``label(value)`` names a step; a path that cannot go on
+    raises OutOfReach with ``out_of_reach(done, err)``. ``final`` False: the state at the goal is
+    solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
-    done, ratio, steps = STIFF_COMPLIANCE, COMPLIANCE_RATIO, []
-    tangent = solver.tangent(problem.set_compliance, done)  # at full speed, just converged
+    done, ratio, steps = start, max_ratio, []
+    tangent = solver.tangent(set_value, done)  # at full speed, just converged
     while done > goal:
         target = max(goal, done / ratio)
-        problem.set_compliance(target)
+        set_value(target)
         try:
             steps.append(_step(problem, solver, state, rejected, tangent, done, target,
-                               f"steady solve at P0 = {target:.4g} Pa",
+                               f"steady solve at {label(target)}",
                                rtol=None if target <= goal and final else STEP_RTOL))
         except SolverError as err:
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
-                # err's own advice (a finer mesh) does not hold here: only its diagnosis
-                raise OutOfReach(f"compliance continuation at full speed stopped at P0 = {done:.4g} "
-                                  f"Pa of {goal:.4g} Pa: {err.diagnosis} Softer asperities than P0 = "
-                                  f"{done:.4g} Pa are out of reach of this scene on this mesh (on "
-                                  f"the full width the outermost lands' edge contact, where the air "
-                                  f"film sits at its floor, stops the path, and finer land edges "
-                                  f"stop it sooner: README, stress test). Use a stiffer "
-                                  f"contact.compliance (-{solver.prefix}snes_monitor shows the "
-                                  f"Newton steps).") from None
+                raise OutOfReach(out_of_reach(done, err)) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target
-        ratio = min(ratio**1.5, COMPLIANCE_RATIO)
+        ratio = min(ratio**1.5, max_ratio)
         _destroy(tangent)
-        tangent = solver.tangent(problem.set_compliance, done) if done > goal else None
+        tangent = solver.tangent(set_value, done) if done > goal else None
     _destroy(tangent)
     problem.sync()
     return steps

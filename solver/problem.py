@@ -207,6 +207,11 @@ class TapeProblem:
         ``initial_guess`` keeps the scene's."""
         self.c["P0"].value = compliance
 
+    def set_film_floor(self, floor: float) -> None:
+        """Run with the film floor ``floor`` [m] in the Reynolds coefficients (a continuation
+        step); ``initial_guess`` keeps the scene's."""
+        self.c["h_floor"].value = floor
+
     def set_tension(self, fraction: float) -> None:
         """Run at ``fraction`` of the scene's tension (belt-wrap load and T'; a transient
         schedule). The pressure unit BWP of p_hat and the residual scaling stay the scene's."""

@@ -140,7 +140,7 @@ def coarse_scene(scene: Scene) -> Scene | None:
     set) at least COARSE_GROWTH; in a moving scene whose doubled wrap exit cells would hold fewer
     than EXIT_CELLS per exit length, the exit's cells 1 / COARSE_EXIT_CELLS of it instead (never
     finer than the scene's own). None where that mesh is not valid (a size too coarse for the
-    pattern or the wrap)."""
+    pattern or the wrap). A film floor below continuation.FLOOR_START is FLOOR_START there."""
     n = scene.numerics
     overrides = scaled_sizes(n, COARSE_FACTOR)
     overrides.append(f"numerics.growth={max(n.growth, COARSE_GROWTH)!r}")
@@ -149,6 +149,8 @@ def coarse_scene(scene: Scene) -> Scene | None:
     length, exit_size = exit_length(scene), wrap_exit_size(scene)
     if COARSE_FACTOR * exit_size * EXIT_CELLS > length > 0:
         overrides.append(f"numerics.h_wrap_exit={max(exit_size, length / COARSE_EXIT_CELLS)!r}")
+    if _thin(scene):  # the floor comes down on the scene's mesh (_finish)
+        overrides.append(f"air.film_floor={continuation.FLOOR_START!r}")
     try:
         coarse = build_scene(scene.to_dict(), overrides)
         geometry_params(coarse)  # validates the sizes against the pattern and the wrap
@@ -194,13 +196,13 @@ def applies(scene: Scene) -> bool:
 def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     """The steady state of ``problem`` (a TapeProblem of ``scene``, at its initial guess):
     :func:`continuation.solve` on the coarse mesh (to STEP_RTOL), :func:`transfer`, then Newton
-    at the scene's speed and compliance on this mesh. Where either stage fails, the direct
-    continuation on this mesh (what :func:`applies` False does), and ``say`` tells why; the
-    iterations reported are then the direct path's, the wall time includes the failed try.
-    Not after OutOfReach (the compliance path), which is raised: the direct path reaches less
-    far. After a state at vacuum on this mesh it does retry: near an under-resolved exit the
-    discrete problem can have a second, spurious solution that one Newton path reaches and
-    another does not (README, stress test)."""
+    at the scene's speed and compliance on this mesh (and its film floor: :func:`_finish`).
+    Where either stage fails, the direct continuation on this mesh (what :func:`applies` False
+    does), and ``say`` tells why; the iterations reported are then the direct path's, the wall
+    time includes the failed try. Not after OutOfReach (the compliance and film-floor paths),
+    which is raised: the direct path reaches less far. After a state at vacuum on this mesh it
+    does retry: near an under-resolved exit the discrete problem can have a second, spurious
+    solution that one Newton path reaches and another does not (README, stress test)."""
     start = time.perf_counter()
     coarse = coarse_scene(scene)
     fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
@@ -218,7 +220,8 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     except OutOfReach as err:
         # the soft-asperity path on the full width: the finer mesh stops sooner (P0 = 100 Pa on
         # the default scene: 5.5 kPa on the coarse mesh, 54 kPa on the direct path)
-        raise OutOfReach(f"on the coarse mesh of the mesh sequencing: {err}") from None
+        where = "the coarse mesh" if stage == "on its coarse mesh" else "the scene's mesh"
+        raise OutOfReach(f"on {where} of the mesh sequencing: {err}") from None
     except SolverError as err:
         # the diagnosis alone: the advice is for the direct path's failure, if it fails too
         say(f"mesh sequencing, {stage}: {err.diagnosis} Solving on the scene's mesh from rest "
@@ -230,24 +233,45 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     return SolveInfo(True, last.reason, last.reason_name,
                      first.newton_iterations + last.newton_iterations,
                      first.linear_iterations + last.linear_iterations,
-                     time.perf_counter() - start, continuation_steps=first.continuation_steps,
-                     rejected_steps=first.rejected_steps,
+                     time.perf_counter() - start,
+                     continuation_steps=first.continuation_steps + last.continuation_steps,
+                     rejected_steps=first.rejected_steps + last.rejected_steps,
                      coarse_newton_iterations=first.newton_iterations,
                      reused_jacobians=first.reused_jacobians + last.reused_jacobians)
 
 
+def _thin(scene: Scene) -> bool:
+    """Whether the scene's film floor is below the continuation's start (continuation.FLOOR_START)."""
+    moving = scene.operation.tape_speed + scene.roller_speed > 0
+    return moving and scene.air.film_floor < continuation.FLOOR_START
+
+
 def _finish(problem, scene: Scene) -> SolveInfo:
-    """Newton on the scene's mesh at its full speed (the last penalty depth if rigid)."""
+    """Newton on the scene's mesh at its full speed (the last penalty depth if rigid), then, with
+    a film floor below continuation.FLOOR_START, the floor's path down to the scene's on this
+    mesh from FLOOR_START, where the coarse mesh ran: on the (250, 250) um full width at 2.5 nm,
+    Newton from the coarse mesh's state at 2.5 nm ran out of iterations (50, 181 s)."""
     if problem.rigid:
         problem.set_penalty_depth(PENALTY_DEPTHS[-1])
     problem.set_speed(1.0 if problem.with_air else 0.0)
     problem.set_compliance(scene.contact.compliance)
+    thin = _thin(scene)
+    problem.set_film_floor(continuation.FLOOR_START if thin else scene.air.film_floor)
     n = scene.numerics
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
+    steps, rejected = [], []
     try:
-        info = solver.solve("steady solve on the scene's mesh from the coarse mesh's state")
+        steps.append(solver.solve("steady solve on the scene's mesh from the coarse mesh's state",
+                                  rtol=continuation.STEP_RTOL if thin else None))
+        if problem.with_air:
+            continuation.check_pressure(problem)
+        if thin:
+            steps += continuation.film_floor_path(problem, solver, scene.air.film_floor, rejected)
     finally:
         solver.destroy()
-    if problem.with_air:
-        continuation.check_pressure(problem)
-    return info
+        problem.set_film_floor(scene.air.film_floor)
+    tried = steps + rejected
+    return SolveInfo(True, steps[-1].reason, steps[-1].reason_name,
+                     sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
+                     sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
+                     rejected_steps=len(rejected), reused_jacobians=sum(s.reused_jacobians for s in tried))

@@ -25,17 +25,23 @@ def _converged(problem, solver, set_parameter, value):
     return compat.petsc_vec(problem.u).copy()
 
 
-@pytest.mark.parametrize("parameter, value", [("speed", 0.25), ("compliance", 1e6)])
-def test_tangent_is_the_derivative_of_the_converged_state(parameter, value):
+@pytest.mark.parametrize("parameter, value, far, closer", [
+    ("speed", 0.25, 2.0, 0.25), ("compliance", 1e6, 2.0, 0.25),
+    # 0.81 measured: where the film sits at its floor moves with the floor, and the state with it
+    ("film floor", 10e-9, 0.5, 0.9),
+])
+def test_tangent_is_the_derivative_of_the_converged_state(parameter, value, far, closer):
     """(u(v (1 + d)) - u(v)) / ln(1 + d) -> the tangent at v as d -> 0, at first order in d
-    (d = 1e-3 and 1e-2: the difference shrinks tenfold with d); and predicting u(2 v) by
-    u(v) + ln 2 t is at least 4 times closer to it than u(v) alone."""
+    (d = 1e-3 and 1e-2: the difference shrinks tenfold with d); and predicting u(far v), the
+    path's next step, by u(v) + ln(far) t is at least 1 / closer times closer to it than u(v)
+    alone."""
     scene = load_scene(None, COARSE)
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
     continuation.solve(problem, scene)  # a converged state at full speed to start from
     solver = SteadySolver(problem)
-    setter = problem.set_speed if parameter == "speed" else problem.set_compliance
+    setter = {"speed": problem.set_speed, "compliance": problem.set_compliance,
+              "film floor": problem.set_film_floor}[parameter]
     try:
         base = _converged(problem, solver, setter, value)
         tangent = solver.tangent(setter, value)
@@ -49,11 +55,11 @@ def test_tangent_is_the_derivative_of_the_converged_state(parameter, value):
             errors.append(near.norm() / tangent.norm())
             _converged(problem, solver, setter, value)
         assert errors[1] < 2e-3 and errors[1] < 0.2 * errors[0], errors
-        far = _converged(problem, solver, setter, 2 * value)
-        far.axpy(-1.0, base)
-        alone = far.norm()
-        far.axpy(-math.log(2.0), tangent)
-        assert far.norm() < 0.25 * alone, (far.norm(), alone)
+        step = _converged(problem, solver, setter, far * value)
+        step.axpy(-1.0, base)
+        alone = step.norm()
+        step.axpy(-math.log(far), tangent)
+        assert step.norm() < closer * alone, (step.norm(), alone)
     finally:
         solver.destroy()
 
@@ -106,7 +112,7 @@ class _Path(_StandIn):
         return SolveInfo(True, 3, "CONVERGED_FNORM_RELATIVE", 3, 3, 0.0)
 
 
-@pytest.mark.parametrize("path", ["speed", "compliance"])
+@pytest.mark.parametrize("path", ["speed", "compliance", "film floor"])
 def test_a_predicted_try_that_fails_is_tried_again_from_the_state_alone(path):
     """Every predicted try fails here: each is tried again at the same target from the last
     converged state, before any step is shortened (the path is the one without a predictor)."""
@@ -118,9 +124,13 @@ def test_a_predicted_try_that_fails_is_tried_again_from_the_state_alone(path):
         steps = continuation._speed(problem, solver, scene, rejected=rejected)
         targets = [f"{s} of the scene's speed" for s in ("0.0625", "1", "1")]
         predicted = [False, True, False]  # the first step from rest has no tangent
-    else:  # from the speed path's converged state, whose tangent the first step uses
+    elif path == "compliance":  # from the speed path's converged state, whose tangent the first step uses
         steps = continuation._compliance(problem, solver, 1e3, rejected)
         targets = ["P0 = 1e+04 Pa"] * 2 + ["P0 = 1000 Pa"] * 2
+        predicted = [True, False] * 2
+    else:
+        steps = continuation.film_floor_path(problem, solver, 2.5e-9, rejected)
+        targets = ["film floor = 5 nm"] * 2 + ["film floor = 2.5 nm"] * 2
         predicted = [True, False] * 2
     assert solver.tries == list(zip(targets, predicted))
     assert len(steps) == 2 and len(rejected) == predicted.count(True)

@@ -201,6 +201,29 @@ def test_failed_finish_falls_back_to_the_direct_solve(direct, monkeypatch, capsy
         assert "Try" not in out  # the coarse path's advice is not the user's to follow
 
 
+@pytest.mark.parametrize("floor_nm, coarse_nm", [(2.5, 10.0), (10.0, 10.0), (40.0, 40.0)])
+def test_coarse_level_runs_a_thin_film_floor_at_the_path_start(floor_nm, coarse_nm):
+    """A film floor below continuation.FLOOR_START is FLOOR_START on the coarse level (the floor
+    comes down on the scene's mesh); one at or above it is the scene's."""
+    scene = load_scene(None, [f"air.film_floor={floor_nm} nm"])
+    assert sequencing.coarse_scene(scene).air.film_floor == pytest.approx(coarse_nm * 1e-9)
+
+
+@pytest.mark.slow
+def test_thin_film_floor_comes_down_on_the_scene_mesh():
+    """A sequenced solve at a 2.5 nm floor: the coarse level at FLOOR_START, Newton on the
+    scene's mesh there, then the floor's path down on it in two halvings; the same state as the
+    direct path (which takes the floor down after its own speed path) to solver tolerance."""
+    thin = ["air.film_floor=2.5 nm"]
+    runs = {mode: summary(solve_steady(load_scene(None, NARROW + thin + [f"numerics.coarse_mesh={mode}"]),
+                                       MPI.COMM_WORLD)) for mode in ("on", "off")}
+    seq, direct = runs["on"], runs["off"]
+    assert seq["converged"] and seq["solver"]["coarse_mesh_newton_iterations"] > 0
+    assert seq["solver"]["continuation_steps"] >= 2 + 2  # the speed path's, then two halvings
+    for key in ("traction_ratio", "flying_height_m", "air_overpressure_over_bwp_centre"):
+        assert seq[key] == pytest.approx(direct[key], rel=1e-6), key
+
+
 def test_out_of_reach_on_the_coarse_mesh_is_not_retried(monkeypatch, capsys):
     """The soft-asperity path's give-up is final: the direct path on the finer mesh reaches less
     far (full-width P0 = 100 Pa: 5.5 kPa coarse, 54 kPa direct), so no fallback runs."""

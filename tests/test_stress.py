@@ -1,5 +1,6 @@
 """Stress cases of the operating envelope (runs/benchmarks/stress_test.py) on small meshes:
 every case is a valid scene, and the envelope's hardest corners converge to sensible figures."""
+import math
 import sys
 from pathlib import Path
 
@@ -114,6 +115,58 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
     assert problem.c["P0"].value == pytest.approx(100.0)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("floor_nm", [5.0, 2.5])
+def test_thin_film_floor_comes_down_at_full_speed(monkeypatch, floor_nm):
+    """A film floor below solver.continuation.FLOOR_START: the speed path runs at FLOOR_START and
+    the floor comes down at full speed in halvings (one step per halving). Where the plain speed
+    path at the scene's floor also converges, both reach the same state to the solver tolerance,
+    and the floor is the scene's again afterwards."""
+    from solver import continuation
+    thin = [f"air.film_floor={floor_nm} nm"]
+    _, via_floor = _solve(thin)
+    halvings = round(math.log2(continuation.FLOOR_START / (floor_nm * 1e-9)))
+    assert via_floor["converged"] and via_floor["solver"]["continuation_steps"] >= 1 + halvings
+    monkeypatch.setattr(continuation, "FLOOR_START", floor_nm * 1e-9)  # the plain speed path
+    _, direct = _solve(thin)
+    assert direct["solver"]["continuation_steps"] == via_floor["solver"]["continuation_steps"] - halvings
+    for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m",
+                "air_overpressure_over_bwp_centre"):
+        assert via_floor[key] == pytest.approx(direct[key], rel=1e-6, abs=1e-12), key
+
+
+def test_floor_continuation_failure_names_the_step_and_restores_the_floor(monkeypatch):
+    """A floor step that cannot converge: the path's SolverError, and the problem's film floor
+    (and P0) back at the scene's values."""
+    from solver import continuation
+    from solver.mesh import build_domain
+    from solver.nonlinear import SolverError
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "air.film_floor=2 nm",
+                                                "contact.compliance=100 Pa", "operation.tape_speed=1 m/s"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    order = []
+
+    def compliance(problem, solver, goal, rejected, final=True):
+        order.append(("compliance", final, float(problem.c["h_floor"].value)))
+        return []
+
+    def failing(problem, solver, goal, rejected, final=True):
+        order.append(("floor", final, goal))
+        problem.set_film_floor(5e-9)
+        raise SolverError("film-floor continuation at full speed stopped at air.film_floor = 5 nm")
+    monkeypatch.setattr(continuation, "_compliance", compliance)
+    monkeypatch.setattr(continuation, "film_floor_path", failing)
+    with pytest.raises(SolverError, match=r"stopped at air\.film_floor = 5 nm"):
+        continuation.solve(problem, scene)
+    # P0 first, at the start floor and loose; then the floor, to the final tolerance
+    assert order == [("compliance", False, pytest.approx(continuation.FLOOR_START)),
+                     ("floor", True, pytest.approx(2e-9))]
+    assert problem.c["h_floor"].value == pytest.approx(2e-9)
+    assert problem.c["P0"].value == pytest.approx(100.0)
+
+
 class _StandIn:
     """The part of SteadySolver a continuation path reads after a failed try: its prefix, the
     steps that reused a factorisation (``reused``) and, through ``snes``, the reason and the
@@ -171,6 +224,28 @@ def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
         continuation._compliance(problem, solver, 100.0, [])
     assert solver.tries > 3  # retried closer before giving up
     assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for this path
+    diff = compat.petsc_vec(problem.u).copy()
+    diff.axpy(-1.0, before)
+    assert diff.norm() == 0.0
+
+
+def test_floor_path_that_gives_up_names_the_floor_reached():
+    """The film-floor path retries with shrinking ratios, then says which floor it reached, that
+    thinner ones are out of reach and to use a larger floor; the state is the last converged one."""
+    from solver import compat, continuation
+    from solver.mesh import build_domain
+    from solver.nonlinear import SolverError
+    from solver.problem import TapeProblem
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "air.film_floor=2 nm"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    before = compat.petsc_vec(problem.u).copy()
+    solver = _FailingSolver()
+    with pytest.raises(SolverError, match=r"stopped at air\.film_floor = 10 nm of 2 nm: .* stalled "
+                       r"\(test\)\. Floors below 10 nm are out of reach .* larger air\.film_floor") as err:
+        continuation.film_floor_path(problem, solver, 2e-9, [])
+    assert solver.tries > 3  # retried closer before giving up
+    assert "finer mesh" not in str(err.value)
     diff = compat.petsc_vec(problem.u).copy()
     diff.axpy(-1.0, before)
     assert diff.norm() == 0.0
