@@ -207,45 +207,31 @@ class _FailingSolver(_StandIn):
         raise SolverError(f"{why} Try a finer mesh.", why)
 
 
-def test_compliance_path_that_gives_up_names_the_region_out_of_reach():
-    """The compliance path retries with shrinking ratios, then says which P0 it reached, that
-    softer asperities are out of reach and what to do; the state is the last converged one."""
+@pytest.mark.parametrize("path, override, goal, message", [
+    ("compliance", "contact.compliance=100 Pa", 100.0,
+     r"stopped at P0 = 1e\+05 Pa of 100 Pa: .* stalled \(test\)\. Softer asperities than P0 = "
+     r"1e\+05 Pa are out of reach .* stiffer contact\.compliance"),
+    ("film floor", "air.film_floor=2 nm", 2e-9,
+     r"stopped at air\.film_floor = 10 nm of 2 nm: .* stalled \(test\)\. Floors below 10 nm are "
+     r"out of reach .* larger air\.film_floor"),
+])
+def test_path_at_full_speed_that_gives_up_names_the_region_out_of_reach(path, override, goal, message):
+    """The compliance and film-floor paths retry with shrinking ratios, then say which value they
+    reached, that the rest is out of reach and what to do; the state is the last converged one."""
     from solver import compat, continuation
     from solver.mesh import build_domain
     from solver.nonlinear import SolverError
     from solver.problem import TapeProblem
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "contact.compliance=100 Pa"])
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, override])
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
     problem.initial_guess()
     before = compat.petsc_vec(problem.u).copy()
     solver = _FailingSolver()
-    with pytest.raises(SolverError, match=r"stopped at P0 = 1e\+05 Pa of 100 Pa: .* stalled \(test\)\. "
-                       r"Softer asperities than P0 = 1e\+05 Pa are out of reach .* stiffer contact\.compliance") as err:
-        continuation._compliance(problem, solver, 100.0, [])
+    descend = continuation._compliance if path == "compliance" else continuation.film_floor_path
+    with pytest.raises(SolverError, match=message) as err:
+        descend(problem, solver, goal, [])
     assert solver.tries > 3  # retried closer before giving up
-    assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for this path
-    diff = compat.petsc_vec(problem.u).copy()
-    diff.axpy(-1.0, before)
-    assert diff.norm() == 0.0
-
-
-def test_floor_path_that_gives_up_names_the_floor_reached():
-    """The film-floor path retries with shrinking ratios, then says which floor it reached, that
-    thinner ones are out of reach and to use a larger floor; the state is the last converged one."""
-    from solver import compat, continuation
-    from solver.mesh import build_domain
-    from solver.nonlinear import SolverError
-    from solver.problem import TapeProblem
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *COARSE, "air.film_floor=2 nm"])
-    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
-    problem.initial_guess()
-    before = compat.petsc_vec(problem.u).copy()
-    solver = _FailingSolver()
-    with pytest.raises(SolverError, match=r"stopped at air\.film_floor = 10 nm of 2 nm: .* stalled "
-                       r"\(test\)\. Floors below 10 nm are out of reach .* larger air\.film_floor") as err:
-        continuation.film_floor_path(problem, solver, 2e-9, [])
-    assert solver.tries > 3  # retried closer before giving up
-    assert "finer mesh" not in str(err.value)
+    assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for these paths
     diff = compat.petsc_vec(problem.u).copy()
     diff.axpy(-1.0, before)
     assert diff.norm() == 0.0
