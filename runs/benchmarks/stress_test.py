@@ -11,9 +11,10 @@ the sweep goes on. Base: the single-land cell of runs/ch4_single_land_50_450.tom
 tape, T = 0.5 N) with the default scene's pattern (2LL, 2LG) = (300, 500) um at 6 m/s. Every
 parameter of the envelope is varied one at a time over its range (both ends and a middle
 value): tape speed 0-10 m/s, tension 0.1-1 N, 2LL/2LG from 1/12 to 12, thickness 3-12 um,
-numerics.h_land_edge 5-60 um, contact compliance P0 100 Pa - 1e7 Pa, the slip models and the
-incompressible film; then corner cases, and with ``--full-width`` the default full-width scene
-at the envelope's ends (minutes each). ``--quick`` is a short list.
+numerics.h_land_edge 5-60 um, contact compliance P0 100 Pa - 1e7 Pa, the slip models, the
+incompressible film and the film floor (2.5 and 40 nm); then corner cases, and with
+``--full-width`` the default full-width scene at the envelope's ends and (250, 250) um at a
+2.5 nm floor (minutes each). ``--quick`` is a short list.
 
 Prints a Markdown table on rank 0 (and writes it as CSV to ``--csv``): per case the varied
 parameters, converged or failed (PETSc's reason, the solver's message), Newton iterations,
@@ -23,7 +24,8 @@ minimum land clearance. Exit status: 0 every case ran (failures included: they a
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
 _part3 to _part14 and the full-width ones (.txt, .csv, to _part15_full_width); stress_test_part14
 is the current record of the single-land table (rerun unchanged at the plateau rule of
-2026-12-22), stress_test_part15_full_width of the full-width ends.
+2026-12-22), stress_test_part15_full_width of the full-width ends, stress_test_part16 (.txt,
+.csv, and _full_width) of the film floor's cases.
 """
 from __future__ import annotations
 
@@ -88,6 +90,8 @@ def sweep_cases() -> list[Case]:
     cases += [Case("slip", "none, exit 25 um", ("air.slip=none", "numerics.h_wrap_exit=25 um"))]
     cases += [Case("compressible", "false", ("air.compressible=false",)),
               Case("compressible", "false, slip none", ("air.compressible=false", "air.slip=none"))]
+    # the film floor, below FLOOR_START through its continuation (solver.continuation)
+    cases += [Case("film_floor", f"{f:g} nm", (f"air.film_floor={f:g} nm",)) for f in (2.5, 40.0)]
     return cases
 
 
@@ -119,7 +123,8 @@ def corner_cases() -> list[Case]:
 
 
 def full_width_cases() -> list[Case]:
-    """The default full-width scene ((300, 500) um, 0.7 N, 6 m/s) at the envelope's ends."""
+    """The default full-width scene ((300, 500) um, 0.7 N, 6 m/s) at the envelope's ends, and
+    the (250, 250) um scene at a thin film floor."""
     return [Case("full-width", label, overrides, scene=None) for label, overrides in (
         ("10 m/s, 0.1 N", ("operation.tape_speed=10 m/s", "operation.tension=0.1 N")),
         # the same with the wrap exit refined, which the failure's message asks for
@@ -131,7 +136,12 @@ def full_width_cases() -> list[Case]:
         # pattern puts 100 um there): the SUPG tau's kink stalled these until 2026-12-22
         ("edge on a land, offset 0", ("roller.pattern_offset=0 mm",)),
         ("edge on a land, offset 0.1 mm", ("roller.pattern_offset=0.1 mm",)),
-    )]
+    )] + [
+        # (250, 250) um on its scene file's 2 um mesh at a 2.5 nm film floor: the speed path
+        # stalled at 0.16 of the speed after 467 s until the floor's continuation (2026-12-22)
+        Case("full-width", "(250, 250) um, film floor 2.5 nm", ("air.film_floor=2.5 nm",),
+             scene=RUNS / "ch4_full_width_250_250.toml"),
+    ]
 
 
 def quick_cases() -> list[Case]:
