@@ -52,7 +52,9 @@ FLOOR_RATIO = 2.0
 
 
 def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
-    """Dry contact at rest, then (with air) up to the scene's speed.
+    """Dry contact at rest, then (with air) up to the scene's speed; from rest, where the speed
+    path runs at another P0 (soft asperities: STIFF_COMPLIANCE) or film floor (a thin one:
+    FLOOR_START), these then come down to the scene's at full speed.
 
     ``start_fraction`` > 0 is a warm start: the problem's state is taken as converged at that
     fraction of the scene's speeds (e.g. the previous speed of a sweep over V, after
