@@ -72,7 +72,7 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     steps, rejected, solver = [], [], None
     soft = (problem.with_air and not problem.rigid and start_fraction == 0.0
             and scene.contact.compliance < STIFF_COMPLIANCE)
-    thin = problem.with_air and start_fraction == 0.0 and scene.air.film_floor < FLOOR_START
+    thin = problem.with_air and start_fraction == 0.0 and thin_floor(scene)
     if soft:
         problem.set_compliance(STIFF_COMPLIANCE)
     if thin:
@@ -95,12 +95,26 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
         problem.set_film_floor(scene.air.film_floor)
         if solver is not None:
             solver.destroy()
+    return path_info(steps, rejected)
+
+
+def path_info(steps: list[SolveInfo], rejected: list[SolveInfo]) -> SolveInfo:
+    """One SolveInfo for a path: the last step's reason, the iterations, time and reused
+    factorisations of every try (the ``rejected`` ones too: work done, though undone), and the
+    steps after the first as continuation steps."""
     last, tried = steps[-1], steps + rejected
     return SolveInfo(True, last.reason, last.reason_name,
                      sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
                      sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
                      rejected_steps=len(rejected),
                      reused_jacobians=sum(s.reused_jacobians for s in tried))
+
+
+def thin_floor(scene) -> bool:
+    """Whether the scene moves with a film floor below FLOOR_START: its path then runs at
+    FLOOR_START and takes the floor down at full speed (film_floor_path)."""
+    moving = scene.operation.tape_speed + scene.roller_speed > 0
+    return moving and scene.air.film_floor < FLOOR_START
 
 
 def _start_settings(scene, soft: bool, thin: bool) -> str:

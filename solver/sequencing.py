@@ -149,7 +149,7 @@ def coarse_scene(scene: Scene) -> Scene | None:
     length, exit_size = exit_length(scene), wrap_exit_size(scene)
     if COARSE_FACTOR * exit_size * EXIT_CELLS > length > 0:
         overrides.append(f"numerics.h_wrap_exit={max(exit_size, length / COARSE_EXIT_CELLS)!r}")
-    if _thin(scene):  # the floor comes down on the scene's mesh (_finish)
+    if continuation.thin_floor(scene):  # the floor comes down on the scene's mesh (_finish)
         overrides.append(f"air.film_floor={continuation.FLOOR_START!r}")
     try:
         coarse = build_scene(scene.to_dict(), overrides)
@@ -240,12 +240,6 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
                      reused_jacobians=first.reused_jacobians + last.reused_jacobians)
 
 
-def _thin(scene: Scene) -> bool:
-    """Whether the scene's film floor is below the continuation's start (continuation.FLOOR_START)."""
-    moving = scene.operation.tape_speed + scene.roller_speed > 0
-    return moving and scene.air.film_floor < continuation.FLOOR_START
-
-
 def _finish(problem, scene: Scene) -> SolveInfo:
     """Newton on the scene's mesh at its full speed (the last penalty depth if rigid), then, with
     a film floor below continuation.FLOOR_START, the floor's path down to the scene's on this
@@ -255,7 +249,7 @@ def _finish(problem, scene: Scene) -> SolveInfo:
         problem.set_penalty_depth(PENALTY_DEPTHS[-1])
     problem.set_speed(1.0 if problem.with_air else 0.0)
     problem.set_compliance(scene.contact.compliance)
-    thin = _thin(scene)
+    thin = continuation.thin_floor(scene)
     problem.set_film_floor(continuation.FLOOR_START if thin else scene.air.film_floor)
     n = scene.numerics
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
@@ -270,8 +264,4 @@ def _finish(problem, scene: Scene) -> SolveInfo:
     finally:
         solver.destroy()
         problem.set_film_floor(scene.air.film_floor)
-    tried = steps + rejected
-    return SolveInfo(True, steps[-1].reason, steps[-1].reason_name,
-                     sum(s.newton_iterations for s in tried), sum(s.linear_iterations for s in tried),
-                     sum(s.wall_time_s for s in tried), continuation_steps=len(steps) - 1,
-                     rejected_steps=len(rejected), reused_jacobians=sum(s.reused_jacobians for s in tried))
+    return continuation.path_info(steps, rejected)
