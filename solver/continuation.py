@@ -143,6 +143,7 @@ def dry(problem, n, final: bool) -> list[SolveInfo]:
         solver.destroy()
     if problem.with_air:
         problem.take_deflection(target)
+        problem.set_penalty_depth(target.c["delta"].value)  # the rigid law's depth reached
     return steps
 
 

@@ -8,6 +8,7 @@ from mpi4py import MPI
 
 from geometry import mesh_counts
 from solver import continuation, sequencing
+from solver.contact import PENALTY_DEPTHS
 from solver.mesh import build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import DRY_PREFIX, OutOfReach, SolverError, SteadySolver
 from solver.pipeline import solve_steady, summary
@@ -167,6 +168,25 @@ def test_dry_contact_is_solved_on_the_deflection_alone(monkeypatch):
     dp = comm.allreduce(float(np.abs(mixed.p.x.array).max() + np.abs(lean.p.x.array).max()), op=MPI.MAX)
     assert dw < 1e-8 * scale and dp < 1e-12
     assert factorisations[DRY_PREFIX] == "cholesky"
+
+
+def test_rigid_contact_goes_on_at_the_penalty_depth_its_dry_stage_reached():
+    """contact.model = "rigid" with air: continuation.dry continues the penalty law to its
+    stiffest depth on the deflection alone, and the problem with air goes on at that depth, at
+    an equilibrium of its own law. It used to keep the softest depth (90 nm), so the speed path
+    of the direct path ran the rigid model at 100 times the penetration (on the default scene's
+    coarse test mesh: traction 0.4112 against 0.4312, penetration 136 against 84 nm)."""
+    problem = _problem(["contact.model=rigid"])
+    problem.initial_guess()
+    problem.set_speed(0.0)
+    solver = SteadySolver(problem)
+    try:
+        start = solver.residual_norm()
+        continuation.dry(problem, problem.scene.numerics, final=True)
+        assert problem.c["delta"].value == PENALTY_DEPTHS[-1]
+        assert solver.residual_norm() < 1e-8 * start
+    finally:
+        solver.destroy()
 
 
 @pytest.fixture(scope="module")
