@@ -255,8 +255,16 @@ def solve_chain(geometry: str, domain: str, speeds: list[float], overrides: list
 
 
 def read_record(out_dir: Path) -> list[dict]:
+    """The rows of an earlier run's record in ``out_dir`` ([] if there is none; ValueError
+    naming the file where it is not one)."""
     path = out_dir / RECORD
-    return json.loads(path.read_text())["rows"] if path.exists() else []
+    if not path.exists():
+        return []
+    try:
+        return json.loads(path.read_text())["rows"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"{path} is not a record of cell_vs_full_width.py ({type(err).__name__}: "
+                         f"{err}): remove it or use another --out") from None
 
 
 def write_record(rows: list[dict], out_dir: Path) -> None:
@@ -322,6 +330,7 @@ def main(argv=None) -> int:
     args, petsc_args = parse_args(sys.argv[1:] if argv is None else argv)
     petsc_options(petsc_args)
     from mpi4py import MPI
+    from solver.mpi_main import on_root
     from solver.outdir import make_writable
     from solver.petsc_check import check_solver_options
     from solver.scene import SceneError
@@ -338,10 +347,10 @@ def main(argv=None) -> int:
                     for p in args.import_summary]
         out_dir = Path(args.out)
         make_writable(out_dir, comm)
+        rows = on_root(comm, read_record, out_dir)
     except (SceneError, ValueError, OSError, KeyError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
-    rows = comm.bcast(read_record(out_dir) if comm.rank == 0 else None, root=0)
     rows += [r for r in imported if r["scene_hash"] not in {x["scene_hash"] for x in rows}]
     if comm.rank == 0 and imported:
         write_record(rows, out_dir)

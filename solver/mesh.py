@@ -12,6 +12,7 @@ from mpi4py import MPI
 
 from geometry import FullWidthGeometry, SingleLandGeometry, build_full_width, build_single_land
 from solver import compat
+from solver.mpi_main import on_root
 from solver.scene import Scene
 
 AIR_CELLS, DRY_CELLS = 1, 0  # values of Domain.air_cells: lands carry air, grooves do not
@@ -106,19 +107,17 @@ def geometry_params(scene: Scene):
 def build_domain(params, comm=MPI.COMM_WORLD) -> Domain:
     """Mesh the geometry with gmsh on rank 0 and distribute it over ``comm``."""
     builder = build_single_land if isinstance(params, SingleLandGeometry) else build_full_width
-    tags = None
     if comm.rank == 0:
         gmsh.initialize(["gmsh", "-nopopup"], False)
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("groovefoil")
-        try:
-            tags = builder(gmsh.model, params)
-            mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model, comm, 0, gdim=2)
-        finally:
+    try:  # a geometry the builder refuses is refused on every rank, not on rank 0 alone
+        tags = on_root(comm, builder, gmsh.model, params)
+        mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model if comm.rank == 0 else None,
+                                                           comm, 0, gdim=2)
+    finally:
+        if comm.rank == 0:
             gmsh.finalize()
-    else:
-        mesh, cell_tags, facet_tags = compat.model_to_mesh(None, comm, 0, gdim=2)
-    tags = comm.bcast(tags, root=0)
     return _with_indicators(mesh, cell_tags, facet_tags, tags)
 
 

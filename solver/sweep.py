@@ -32,6 +32,7 @@ from typing import Callable
 
 from solver import continuation
 from solver.mesh import build_domain, geometry_params
+from solver.mpi_main import on_root
 from solver.nonlinear import SolverError
 from solver.outdir import make_writable
 from solver.pipeline import SteadyResult, summary
@@ -247,7 +248,13 @@ def _row(case: Case, figures: dict | None, warm: bool, newton: int | None, steps
 def read_table(out_dir: Path, name: str = TABLE_NAME) -> dict | None:
     """The JSON table ``name``.json of an earlier run in ``out_dir`` (None if there is none)."""
     path = out_dir / f"{name}.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"{path} is not a sweep table ({type(err).__name__}: {err}): remove it "
+                         "or use another --out") from None
 
 
 def sort_rows(rows: list[dict]) -> list[dict]:
@@ -342,7 +349,7 @@ def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1
     from mpi4py import MPI
     world, start = MPI.COMM_WORLD, time.perf_counter()
     make_writable(out_dir, world, "--out (or the scene's output.directory)")
-    table = world.bcast(read_table(out_dir, name) if world.rank == 0 else None, root=0)
+    table = on_root(world, read_table, out_dir, name)
     if table is not None and table.get("scene_id") != sweep.scene_id:
         raise ValueError(f"{out_dir / (name + '.json')} holds a sweep of another scene (scene_id "
                          f"{table.get('scene_id')}, this one {sweep.scene_id}): use another --out")

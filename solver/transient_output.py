@@ -26,6 +26,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from solver import compat, metrics
+from solver.mpi_main import on_root
 from solver.contact import guide_recess
 from solver.nonlinear import log
 from solver.problem import LENGTH_SCALE
@@ -95,11 +96,7 @@ class TransientOutput:
     def start(self, t0: float) -> None:
         """Open the series and the history (keeping the history rows up to t0 on a restart)."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        if self.comm.rank == 0:
-            path, rows = self.out_dir / HISTORY, []
-            if t0 > 0 and path.exists():
-                rows = [r for r in path.read_text().splitlines()[1:] if float(r.split(",")[0]) <= t0 * (1 + 1e-12)]
-            _atomic_text(path, ",".join(COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
+        on_root(self.comm, _start_history, self.out_dir / HISTORY, t0)
         self.xdmf = XDMFFile(self.comm, str(self.out_dir / f"{SERIES}.tmp.xdmf"), "w")
         self.xdmf.write_mesh(self.problem.domain.mesh)
         self.next_output = self.next_checkpoint = t0
@@ -148,6 +145,22 @@ class TransientOutput:
         self.comm.barrier()
 
 
+def _start_history(path: Path, t0: float) -> None:
+    """Write the history's header and, on a restart at t0 > 0 [s], the rows of the earlier run
+    up to t0; a row that a killed run left short or unreadable ends them."""
+    rows = []
+    if t0 > 0 and path.exists():
+        for line in path.read_text().splitlines()[1:]:
+            try:
+                values = [float(v) for v in line.split(",")]
+            except ValueError:
+                break
+            if len(values) != len(COLUMNS) or values[0] > t0 * (1 + 1e-12):
+                break
+            rows.append(line)
+    _atomic_text(path, ",".join(COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
+
+
 def _atomic_text(path: Path, text: str) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(text)
@@ -187,24 +200,23 @@ def save_checkpoint(path: Path, problem, u_t: fem.Function, t: float, dt: float)
     comm.barrier()
 
 
+def _read_checkpoint(path: Path) -> dict:
+    """The arrays of a checkpoint file (ValueError naming transient.initial_state)."""
+    if not path.exists():
+        raise ValueError(f"transient.initial_state = {str(path)!r}: no such checkpoint")
+    try:
+        with np.load(path) as f:
+            return {k: f[k] for k in ("keys", "u", "u_t", "t", "dt")}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
+        raise ValueError(f"transient.initial_state = {str(path)!r}: not a checkpoint of a "
+                         f"transient run ({type(err).__name__}: {err}); give 'rest', 'dry' or "
+                         "the checkpoint.npz a transient run wrote") from None
+
+
 def load_checkpoint(path: Path, problem) -> tuple[np.ndarray, np.ndarray, float, float]:
     """(U, U_t as local arrays on W, t [s], dt [s]) from a checkpoint of the same mesh."""
     comm = problem.domain.comm
-    data = None
-    if comm.rank == 0:
-        if not Path(path).exists():
-            data = FileNotFoundError(f"transient.initial_state = {str(path)!r}: no such checkpoint")
-        else:
-            try:
-                with np.load(path) as f:
-                    data = {k: f[k] for k in ("keys", "u", "u_t", "t", "dt")}
-            except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
-                data = ValueError(f"transient.initial_state = {str(path)!r}: not a checkpoint "
-                                  f"of a transient run ({type(err).__name__}: {err}); give "
-                                  f"'rest', 'dry' or the checkpoint.npz a transient run wrote")
-    data = comm.bcast(data, root=0)
-    if isinstance(data, Exception):
-        raise ValueError(str(data))
+    data = on_root(comm, _read_checkpoint, Path(path))
     lookup = {tuple(k): i for i, k in enumerate(data["keys"].tolist())}
     index, keys = _dof_keys(problem)
     rows = np.array([lookup.get(tuple(k), -1) for k in keys.tolist()], dtype=np.int64)
