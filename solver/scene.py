@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from solver.units import SI_UNIT, to_si
+from solver.units import SI_UNIT, UNITS, to_si
 
 
 class SceneError(ValueError):
@@ -69,6 +69,19 @@ def parse_schedule(name: str, text: str) -> tuple[tuple[float, float], ...]:
     return tuple(points)
 
 
+def _schedule_at(points: tuple[tuple[float, float], ...], t: float) -> float:
+    """A schedule's fraction at time t [s]: piecewise linear, constant outside its points, 1
+    without any (solver.transient.schedule_value, without numpy)."""
+    if not points:
+        return 1.0
+    if t <= points[0][0]:
+        return points[0][1]
+    for (t0, f0), (t1, f1) in zip(points, points[1:]):
+        if t <= t1:
+            return f0 + (f1 - f0) * (t - t0) / (t1 - t0)
+    return points[-1][1]
+
+
 def _number_or_text(text: str):
     try:
         return float(text)
@@ -83,16 +96,21 @@ def _int(default: int, *, ge: int = 1, le: int | None = None, doc: str = ""):
 def _check_number(name: str, value, meta) -> float | None:
     if value is None and meta["optional"]:
         return None
+    bare = isinstance(value, (int, float))
     try:
         value = to_si(name, value, meta["quantity"])
     except ValueError as err:
         raise SceneError(str(err)) from None
     unit = SI_UNIT[meta["quantity"]]
     shown = f"{name} = {value:g}{' ' + unit if unit else ''}"
+    others = ", ".join(repr(u) for u in UNITS[meta["quantity"]] if u != unit)
+    hint = f" (a bare number is SI, {unit}; for another unit write it: {others})" \
+        if bare and unit and value else ""
     for op, bound, ok in (("> ", meta["gt"], lambda v, b: v > b), (">= ", meta["ge"], lambda v, b: v >= b),
                           ("< ", meta["lt"], lambda v, b: v < b), ("<= ", meta["le"], lambda v, b: v <= b)):
         if bound is not None and not ok(value, bound):
-            raise SceneError(f"{shown} is out of range: must be {op}{bound:g}{' ' + unit if unit else ''}")
+            raise SceneError(f"{shown} is out of range: must be {op}{bound:g}"
+                             f"{' ' + unit if unit else ''}{hint}")
     return value
 
 
@@ -168,6 +186,9 @@ class Roller(_Params):
 
 
 MAX_SPEED = 50.0  # [m/s], for the tape and the roller, a transient schedule's peak included
+# [m]: the bounds that catch a length given without its unit (bare numbers are SI: 10 is 10 m)
+MAX_FILM_FLOOR = 1e-6      # a third of the default scene's flying height
+MAX_MICRO_LENGTH = 10e-6   # the mean free path (6.4 um at the lowest ambient pressure, 1 kPa), sigma
 
 
 @dataclass(frozen=True)
@@ -185,12 +206,13 @@ class Air(_Params):
     """The air film: compressible Reynolds equation with first-order slip."""
     table = "air"
     viscosity: float = _q(1.81e-5, "viscosity", gt=0, doc="mu [Pa s]")
-    mean_free_path: float = _q(6.35e-8, "length", ge=0, doc="lam_a at ambient pressure [m]")
-    ambient_pressure: float = _q(101.3e3, "pressure", gt=0, doc="pa [Pa]")
+    mean_free_path: float = _q(6.35e-8, "length", ge=0, le=MAX_MICRO_LENGTH,
+                               doc="lam_a at ambient pressure [m]")
+    ambient_pressure: float = _q(101.3e3, "pressure", ge=1e3, le=1e7, doc="pa [Pa]")
     slip: str = _choice("pressure-dependent", ("pressure-dependent", "ambient", "none"))
     compressible: bool = _flag(True)
-    film_floor: float = _q(10e-9, "length", gt=0, doc="floor of the film thickness in the "
-                                                       "Reynolds coefficients [m]")
+    film_floor: float = _q(10e-9, "length", gt=0, le=MAX_FILM_FLOOR,
+                           doc="floor of the film thickness in the Reynolds coefficients [m]")
 
 
 @dataclass(frozen=True)
@@ -199,7 +221,7 @@ class Contact(_Params):
     table = "contact"
     model: str = _choice("asperity", ("asperity", "rigid"))
     compliance: float = _q(1e5, "pressure", gt=0, doc="P0 [Pa]")
-    engagement_height: float = _q(90e-9, "length", gt=0, doc="sigma [m]")
+    engagement_height: float = _q(90e-9, "length", gt=0, le=MAX_MICRO_LENGTH, doc="sigma [m]")
 
 
 @dataclass(frozen=True)
@@ -362,6 +384,7 @@ class Scene:
         self._check_vi()
         self._check_tension()
         self._check_peak_speed()
+        self._check_subcritical()
 
     def _check_cell(self) -> None:
         """The single-land cell is one land-groove cell of a grooved roller, symmetric: what it
@@ -421,6 +444,31 @@ class Scene:
             raise SceneError(f"transient.speed_schedule = {self.transient.speed_schedule!r} takes "
                              f"the speeds to {peak:g} x {fastest:g} m/s: must stay <= "
                              f"{MAX_SPEED:g} m/s, as operation.tape_speed and roller_speed")
+
+    def _check_subcritical(self) -> None:
+        """The tape's speed stays below its transverse wave speed c = sqrt(T' / rhoA): there
+        T' - rhoA Vt^2 <= 0, the translating tape has no membrane stiffness left (the moving
+        string's critical speed) and its steady state no meaning. A transient run is checked at
+        its schedules' points: between them f_T T' - rhoA (f_V Vt)^2 is concave in t, so its
+        least value is at one of them."""
+        tr, rho_a, tension = self.transient, self.tape.mass_per_area, self.tension_per_width
+        times = [0.0]
+        if self.analysis.kind == "transient":
+            times = sorted({t for t, _ in tr.speed_points + tr.tension_points}) or times
+        for t in times:
+            v = _schedule_at(tr.speed_points, t) * self.operation.tape_speed
+            f_t = _schedule_at(tr.tension_points, t)
+            if v > 0 and rho_a * v**2 >= f_t * tension:
+                scheduled = self.analysis.kind == "transient" and (tr.speed_points or tr.tension_points)
+                when = (f" (at t = {t:g} s of transient.speed_schedule and tension_schedule: "
+                        f"{v:g} m/s at {f_t:g} of the tension)" if scheduled else "")
+                raise SceneError(
+                    f"operation.tape_speed = {self.operation.tape_speed:g} m/s{when} reaches the "
+                    f"tape's transverse wave speed c = sqrt(T' / (rho c)) = "
+                    f"{math.sqrt(max(f_t, 0.0) * tension / rho_a):.3g} m/s at operation.tension = "
+                    f"{f_t * self.operation.tension:g} N: the translating tape is supercritical "
+                    f"(T' - rho c Vt^2 = {f_t * tension - rho_a * v**2:.3g} N/m <= 0); keep the "
+                    "speed below c (c grows as sqrt(T))")
 
     @property
     def tension_per_width(self) -> float:

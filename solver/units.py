@@ -19,7 +19,7 @@ UNITS: dict[str, dict[str, float]] = {
     "speed": {"m/s": 1.0, "mm/s": 1e-3},
     "density": {"kg/m^3": 1.0, "kg/m3": 1.0, "g/cm^3": 1e3, "g/cm3": 1e3},
     "viscosity": {"Pa s": 1.0, "Pa*s": 1.0, "Pa.s": 1.0, "mPa s": 1e-3},
-    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9},
+    "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9},
     "rate": {"1/s": 1.0, "1/ms": 1e3},
     "dimensionless": {"": 1.0},
 }
@@ -35,12 +35,16 @@ def to_si(key: str, value, quantity: str) -> float:
         raise ValueError(f"{key} = {value!r}: expected a number or a string with a unit of "
                          f"{quantity} ({', '.join(u for u in UNITS[quantity] if u)})")
     if isinstance(value, (int, float)):
-        out = float(value)
+        try:
+            out = float(value)
+        except OverflowError:
+            raise ValueError(f"{key} = {value!r}: must be finite") from None
     elif isinstance(value, str):
         match = _NUMBER_UNIT.match(value)
         if not match:
             raise ValueError(f"{key} = {value!r}: not a number with a unit")
         number, unit = match.groups()
+        unit = unit.replace("\u03bc", "\u00b5")  # Greek mu, as many keyboards type it: the micro sign
         table = UNITS[quantity]
         if unit not in table:
             allowed = ", ".join(repr(u) for u in table if u) or "no unit"

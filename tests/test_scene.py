@@ -336,6 +336,27 @@ ERROR_CASES = {
                            "finite"),
     "tension schedule inf": (*S("transient.tension_schedule=0 ms: 1, 1 ms: inf"),
                              "transient.tension_schedule", "finite"),
+    # a unit left out: the bound names it, and the hint the units there are
+    "film floor without its unit": (*S("air.film_floor=10"), "air.film_floor", "10 m", "<= 1e-06 m",
+                                    "bare number is SI", "'nm'"),
+    "film floor of microns": (*S("air.film_floor=2 um"), "air.film_floor", "2e-06 m", "<= 1e-06 m"),
+    "ambient pressure without its unit": (*S("air.ambient_pressure=101.3"), "air.ambient_pressure",
+                                          "101.3 Pa", ">= 1000 Pa", "'kPa'"),
+    "ambient pressure in bar as Pa": (*S("air.ambient_pressure=2e7"), "air.ambient_pressure",
+                                      "<= 1e+07 Pa"),
+    "sigma without its unit": (*S("contact.engagement_height=90"), "contact.engagement_height",
+                               "90 m", "<= 1e-05 m"),
+    "mean free path without its unit": (*S("air.mean_free_path=63.5"), "air.mean_free_path",
+                                        "63.5 m", "<= 1e-05 m"),
+    "a 400-digit width": (*D("tape", "width", 10**400), "tape.width", "must be finite"),
+    # the translating tape below its wave speed sqrt(T' / rho c)
+    "supercritical speed": (*S("operation.tension=0.1 N", "operation.tape_speed=35"),
+                            "operation.tape_speed = 35 m/s", "28.3 m/s", "0.1 N", "supercritical"),
+    "supercritical on a tension schedule": (
+        *S("analysis.kind=transient", "operation.tension=0.2 N", "operation.tape_speed=30",
+           "transient.tension_schedule=0 ms: 1, 1 ms: 0.5"),
+        "operation.tape_speed = 30 m/s", "t = 0.001 s", "0.5 of the tension", "28.3 m/s",
+        "supercritical"),
     # single-land cell
     "cell on a smooth roller": (*S("analysis.domain=single-land", "roller.grooved=false"),
                                 "roller.grooved", "single-land", "full-width"),
@@ -381,6 +402,23 @@ def test_refused_with_key_and_value(data, overrides, fragments):
 
 def test_scene_error_is_a_value_error():
     assert issubclass(SceneError, ValueError)
+
+
+@pytest.mark.parametrize("overrides", [
+    ["operation.tension=0.1 N", "operation.tape_speed=28 m/s"],  # c = 28.3 m/s
+    ["analysis.kind=transient", "operation.tension=0.2 N", "operation.tape_speed=30",
+     "transient.speed_schedule=0 ms: 0, 1 ms: 1", "transient.tension_schedule=0 ms: 0, 1 ms: 1"],
+    ["analysis.kind=transient", "transient.tension_schedule=0 ms: 0, 1 ms: 1",
+     "transient.speed_schedule=0 ms: 0, 1 ms: 0, 2 ms: 1"],  # no tension at rest
+])
+def test_a_subcritical_tape_is_accepted(overrides):
+    """Below the wave speed sqrt(T' / rho c), at every point of a transient's schedules."""
+    load_scene(None, overrides)
+
+
+@pytest.mark.parametrize("text, si", [("50 μm", 50e-6), ("50 µm", 50e-6)])
+def test_greek_mu_is_the_micro_sign(text, si):
+    assert load_scene(None, [f"roller.land_width={text}"]).roller.land_width == si
 
 
 def test_a_steady_scene_ignores_the_tension_schedule():
