@@ -168,12 +168,20 @@ class ForceBalance:
 
     def __post_init__(self):
         carried = self.contact + self.air + self.hoop + self.supports
-        self.residual = abs(self.belt_wrap - carried) / self.belt_wrap
+        # relative to the belt-wrap load; with none (a tension schedule at 0), to what is carried
+        scale = self.belt_wrap or sum(abs(v) for v in (self.contact, self.air, self.hoop, self.supports))
+        self.residual = abs(self.belt_wrap - carried) / scale if scale > 0 else 0.0
+
+
+def traction_ratio(contact: float, load: float) -> float:
+    """The traction ratio: the contact's share [-] of the belt-wrap ``load`` [N] at the tension
+    applied; NaN where there is no load (a transient tension schedule at 0)."""
+    return contact / load if load > 0 else float("nan")
 
 
 def force_balance(problem, data: Owned) -> ForceBalance:
     comm, c, d = problem.domain.comm, problem.c, problem.domain
-    bwp = problem.scene.belt_wrap_pressure
+    bwp = problem.belt_wrap_pressure  # at the tension applied (a transient schedule's)
     supports = comm.allreduce(float(data.residual[data.dirichlet].sum()), op=MPI.SUM)
     hoop_form = fem.form(c["Ds"] * d.wrap * c["W"] * problem.w * ufl.dx(domain=d.mesh))
     hoop = comm.allreduce(fem.assemble_scalar(hoop_form), op=MPI.SUM)

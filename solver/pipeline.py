@@ -139,7 +139,8 @@ def summary(result: SteadyResult) -> dict:
     t = d.tags
     chi = metrics.wrap_weight(data.x, t.wrap_start, t.wrap_end)
     in_wrap = (data.land >= 0) & (chi > 0)
-    traction = comm.allreduce(float(np.sum(data.contact * chi)), op=MPI.SUM) / (bwp * contact_area(result))
+    traction = metrics.traction_ratio(comm.allreduce(float(np.sum(data.contact * chi)), op=MPI.SUM),
+                                      p.belt_wrap_pressure * contact_area(result))
     h_min = comm.allreduce(float(data.h[in_wrap].min(initial=np.inf)), op=MPI.MIN)
     pc_max = _max_contact_pressure(result)
     x_f, y_f = flying_point(result)
@@ -176,7 +177,9 @@ def summary(result: SteadyResult) -> dict:
         "force_balance_N": dataclasses.asdict(balance),
         "lands": [dataclasses.asdict(land) for land in lands],
         "dry_contact_closed_form": _closed_form(result.scene),
-        **({"transient": dataclasses.asdict(result.transient)}
+        **({"transient": {**dataclasses.asdict(result.transient),
+                          "speed_fraction": p.c["Vt"].value / max(result.scene.operation.tape_speed, 1e-300),
+                          "tension_fraction": p.c["tension_factor"].value}}
            if getattr(result, "transient", None) is not None else {}),
     }
 

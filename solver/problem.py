@@ -212,6 +212,13 @@ class TapeProblem:
         step); ``initial_guess`` keeps the scene's."""
         self.c["h_floor"].value = floor
 
+    @property
+    def belt_wrap_pressure(self) -> float:
+        """T / (R Ly) [Pa] at the tension now applied: the scene's, times a transient tension
+        schedule's fraction (the scene's own, ``scene.belt_wrap_pressure``, stays the unit of
+        p_hat and of the pressures reported over BWP)."""
+        return self.c["tension_factor"].value * self.scene.belt_wrap_pressure
+
     def set_tension(self, fraction: float) -> None:
         """Run at ``fraction`` of the scene's tension (belt-wrap load and T'; a transient
         schedule). The pressure unit BWP of p_hat and the residual scaling stay the scene's."""

@@ -58,13 +58,14 @@ class Figures:
         self.n = n
         self.h = fem.Function(V)
         self.h_expr = compat.expression(problem.clearance(), V)
-        self.norm = problem.scene.belt_wrap_pressure * (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
+        self.area = (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
 
     def __call__(self) -> tuple[float, float, float]:
         comm = self.problem.domain.comm
         vec = fem_petsc.assemble_vector(self.contact)
         vec.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        traction = comm.allreduce(float(np.dot(vec.array[: self.n], self.chi)), op=MPI.SUM) / self.norm
+        traction = metrics.traction_ratio(comm.allreduce(float(np.dot(vec.array[: self.n], self.chi)), op=MPI.SUM),
+                                          self.problem.belt_wrap_pressure * self.area)
         vec.destroy()
         h = self.problem.w.x.array[: self.n] * LENGTH_SCALE + self.recess
         h_min = comm.allreduce(float(h[self.in_wrap].min(initial=np.inf)), op=MPI.MIN)

@@ -346,3 +346,27 @@ def test_predictor_saves_newton_iterations_to_the_same_state():
     assert diff < 1e-6
     assert off.predicted_starts == 0 and on.predicted_starts > on.steps // 2
     assert on.newton_iterations < off.newton_iterations
+
+
+@pytest.mark.parametrize("fraction", [0.5, 1.0])
+def test_load_figures_count_the_tension_a_schedule_applies(fraction):
+    """A tension schedule's fraction f scales the belt-wrap load (TapeProblem.set_tension): the
+    force balance, the traction ratio and the history's figures are at that load. They took
+    the scene's full tension, so a state at f = 0.5 read as 50 % out of balance and its
+    traction ratio half its value."""
+    from solver import continuation
+    from solver.transient_output import Figures
+    scene = load_scene(None, FREE_SPAN[:3] + ["operation.tension=0.02 N", "operation.tape_speed=0",
+                                              *FREE_SPAN[4:9]])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    problem.set_speed(0.0)
+    problem.set_tension(fraction)
+    continuation.dry(problem, scene.numerics, final=True)
+    balance = metrics.force_balance(problem, metrics.owned_data(problem))
+    t = problem.domain.tags
+    area = (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
+    assert balance.belt_wrap == pytest.approx(fraction * scene.belt_wrap_pressure * area, rel=1e-12)
+    assert balance.residual < 1e-6
+    traction = Figures(problem, (0.5 * (t.wrap_start + t.wrap_end), 0.5 * t.y_max))()[0]
+    assert traction == pytest.approx(balance.contact / balance.belt_wrap, rel=0.02)  # in the wrap
