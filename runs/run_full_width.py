@@ -134,6 +134,7 @@ def main(argv=None) -> int:
 
 def solve_and_write(args, petsc_args: list[str], comm) -> int:
     """main() after the command line: the exit status."""
+    from solver.mesh import geometry_params
     from solver.nonlinear import SolverError
     from solver.output import remove_stale, write_fields, write_summary
     from solver.petsc_check import check_solver_options
@@ -144,6 +145,7 @@ def solve_and_write(args, petsc_args: list[str], comm) -> int:
     try:
         scene = load_scene(args.scene, args.overrides)
         check_supported(scene)
+        geometry_params(scene)  # what geometry/ refuses, before the old results go
         check_solver_options(comm, petsc_args)
         out_dir = Path(args.out or scene.output.directory)
         remove_stale(out_dir, comm, "--out" if args.out else "output.directory")
@@ -194,6 +196,10 @@ def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
     if scene.analysis.kind not in ("steady", "transient"):
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
+    start = scene.transient.initial_state
+    if scene.analysis.kind == "transient" and start not in ("rest", "dry") and not Path(start).is_file():
+        raise ValueError(f"transient.initial_state = {start!r}: not 'rest', 'dry' nor a checkpoint "
+                         "file (the checkpoint.npz a transient run wrote)")
 
 
 REMAINDER = 3.0  # air / contact above which the report says the traction ratio is a remainder

@@ -1,6 +1,7 @@
 """gmsh model -> dolfinx mesh, tags and cellwise indicators: the only place the two meet."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import gmsh
@@ -13,7 +14,7 @@ from mpi4py import MPI
 from geometry import FullWidthGeometry, SingleLandGeometry, build_full_width, build_single_land
 from solver import compat
 from solver.mpi_main import on_root
-from solver.scene import Scene
+from solver.scene import Scene, SceneError
 
 AIR_CELLS, DRY_CELLS = 1, 0  # values of Domain.air_cells: lands carry air, grooves do not
 
@@ -89,8 +90,24 @@ def x_growth(scene: Scene) -> float:
     return n.growth
 
 
+# geometry/'s parameter names -> the scene keys they come from
+SCENE_KEYS = {**{k: f"tape.{k}" for k in ("length", "width")},
+              **{k: f"roller.{k}" for k in ("land_width", "groove_width", "wrap_start", "wrap_end",
+                                            "pattern_offset")}}
+_GEOMETRY_NAME = re.compile(r"(?<![\w.])(h_\w+|growth_x|growth|" + "|".join(SCENE_KEYS) + r")(?!\w)")
+
+
 def geometry_params(scene: Scene):
-    """The geometry parameters of a scene (full-width or single-land cell)."""
+    """The geometry parameters of a scene (full-width or single-land cell); a SceneError naming
+    the scene's keys where geometry/ refuses them."""
+    try:
+        return _geometry_params(scene)
+    except ValueError as err:
+        raise SceneError(_GEOMETRY_NAME.sub(
+            lambda m: SCENE_KEYS.get(m.group(1), f"numerics.{m.group(1)}"), str(err))) from None
+
+
+def _geometry_params(scene: Scene):
     t, r, n = scene.tape, scene.roller, scene.numerics
     sizes = dict(h_land_edge=n.h_land_edge, h_groove_edge=n.h_groove_edge, h_land=n.h_land,
                  h_groove=n.h_groove, h_wrap_line=n.h_wrap_line, h_wrap_exit=wrap_exit_size(scene), h_wrap=n.h_wrap,

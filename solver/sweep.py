@@ -318,6 +318,10 @@ def load_sweep(scene_path: str, overrides: list[str], cases: list[Case], world_s
     against the rank count; raises SceneError/ValueError naming the bad input."""
     data = read_scene_file(scene_path)
     sweep = Sweep(data, overrides)
+    if sweep.base.analysis.kind != "steady":
+        raise SceneError(f"analysis.kind = {sweep.base.analysis.kind!r}: a sweep solves steady "
+                         "states (it took a transient run's mesh refinements and ran no schedule); "
+                         "set analysis.kind = 'steady'")
     for case in cases:
         sweep.scene(case)
     if group_size < 1 or world_size % group_size:

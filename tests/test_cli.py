@@ -151,6 +151,25 @@ def test_bad_input_exits_nonzero_with_named_parameter(args, words, tmp_path):
     assert not (tmp_path / "summary.json").exists()
 
 
+@pytest.mark.parametrize("args, words", [
+    (["--set", "numerics.h_land_edge=200 um"],
+     ["numerics.h_land_edge = 0.0002 m must be <= roller.land_width/2"]),
+    (["--set", "analysis.kind=transient", "--set", "transient.initial_state=Dry"],
+     ["transient.initial_state = 'Dry': not 'rest', 'dry' nor a checkpoint file"]),
+])
+def test_input_the_geometry_or_the_start_refuses_is_refused_before_the_old_results_go(args, words,
+                                                                                      tmp_path):
+    """Like every bad input, before anything is removed or solved: the geometry's bounds (they
+    were checked as the mesh was built, after the earlier run's results were removed, with
+    geometry/'s names) and a start state that is no checkpoint (refused after the meshing)."""
+    (tmp_path / "summary.json").write_text('{"converged": true}')  # an earlier run's
+    proc = run([*args, "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2
+    for word in words:
+        assert word in proc.stderr
+    assert (tmp_path / "summary.json").exists()
+
+
 @pytest.mark.parametrize("option, words", [
     (["-steady_ksp_type", "gmress"], ["-steady_ksp_type gmress", "PETSc refused"]),
     (["-dry_snes_max_it", "ten"], ["-dry_snes_max_it ten", "PETSc refused"]),

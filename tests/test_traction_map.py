@@ -173,6 +173,12 @@ def test_bad_grid_is_refused(tmp_path):
     proc = run([*QUICK, "--out", str(tmp_path / "a_file" / "map")], ranks=2)
     assert proc.returncode == 2 and "cannot write there" in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
+    proc = run([*QUICK, "--set", "analysis.kind=transient", "--out", str(tmp_path)], ranks=1)
+    assert proc.returncode == 2 and "a sweep solves steady states" in proc.stderr
+    (tmp_path / "corrupt").mkdir()  # a table a killed run left half written: rank 0 reads it
+    (tmp_path / "corrupt" / "traction_map.json").write_text("{")
+    proc = mpirun(SCRIPT, [*QUICK, "--out", str(tmp_path / "corrupt")], 2, timeout=120)
+    assert proc.returncode == 2 and "traction_map.json is not a sweep table" in proc.stderr
 
 
 def test_retarget_changes_operation_constants_only():
