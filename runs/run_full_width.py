@@ -148,7 +148,8 @@ def solve_and_write(args, petsc_args: list[str], comm) -> int:
         geometry_params(scene)  # what geometry/ refuses, before the old results go
         check_solver_options(comm, petsc_args)
         out_dir = Path(args.out or scene.output.directory)
-        remove_stale(out_dir, comm, "--out" if args.out else "output.directory")
+        remove_stale(out_dir, comm, "--out" if args.out else "output.directory",
+                     restart=restarts_in(scene, out_dir))
     except (SceneError, ValueError) as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
@@ -158,8 +159,8 @@ def solve_and_write(args, petsc_args: list[str], comm) -> int:
         else:
             result = solve_steady(scene, comm)
     except SolverError as err:
-        kept = (" (the transient history and last checkpoint are kept)"
-                if scene.analysis.kind == "transient" else "")
+        kept = (" but the transient's series and history up to the failure and its last "
+                "checkpoint" if scene.analysis.kind == "transient" else "")
         say(f"error: {err}\nNo results were written to {out_dir}{kept}.", file=sys.stderr)
         warn_unread(petsc_args, comm, say)
         return 3
@@ -190,6 +191,15 @@ def warn_unread(petsc_args: list[str], comm, say) -> None:
     if unread:
         say("warning: no solver read " + " ".join(f"-{name}" for name in unread) + " (misspelt? "
             "-help lists the options each solver reads)", file=sys.stderr)
+
+
+def restarts_in(scene, out_dir: Path) -> bool:
+    """Whether the scene is a transient run from the checkpoint that ``out_dir`` holds (its
+    history goes on, so neither is an earlier run's result to remove)."""
+    from solver.transient_output import CHECKPOINT
+    start = scene.transient.initial_state
+    return (scene.analysis.kind == "transient" and start not in ("rest", "dry")
+            and Path(start).resolve() == (out_dir / CHECKPOINT).resolve())
 
 
 def check_supported(scene) -> None:

@@ -22,13 +22,29 @@ FIELD_FILES = ("fields.xdmf", "fields.h5")
 CSV_FILES = ("lateral_wrap_centre.csv", "longitudinal_centre_land.csv")
 
 
-def remove_stale(out_dir: Path, comm, what: str = "--out") -> None:
-    """Make ``out_dir`` and delete results of an earlier run in it before a new solve starts;
-    solver.outdir.OutputDirError (a ValueError) on every rank if it cannot be written."""
+SERIES_FILES = ("series.xdmf", "series.h5", "series.tmp.xdmf", "series.tmp.h5")
+RESTART_FILES = ("history.csv", "checkpoint.npz")
+# postprocess.py's figures (lateral, longitudinal, map_<field>), in the formats matplotlib writes
+FIGURE_STEMS = ("lateral", "longitudinal", "map_*")
+FIGURE_SUFFIXES = ("eps", "jpeg", "jpg", "pdf", "pgf", "png", "ps", "raw", "rgba", "svg", "svgz",
+                   "tif", "tiff", "webp")
+
+
+def remove_stale(out_dir: Path, comm, what: str = "--out", restart: bool = False) -> None:
+    """Make ``out_dir`` and delete an earlier run's results in it before a new solve starts:
+    fields, CSVs, summary, a transient's series, history and checkpoint (kept where ``restart``:
+    a transient run from that checkpoint goes on with its history), the figures postprocess.py
+    drew of them; solver.outdir.OutputDirError (a ValueError) on every rank if it cannot be
+    written."""
     make_writable(out_dir, comm, what)
     if comm.rank == 0:
-        for name in FIELD_FILES + CSV_FILES + ("summary.json", "series.xdmf", "series.h5"):
+        names = FIELD_FILES + CSV_FILES + ("summary.json",) + SERIES_FILES
+        for name in names + (() if restart else RESTART_FILES):
             (out_dir / name).unlink(missing_ok=True)
+        for stem in FIGURE_STEMS:
+            for suffix in FIGURE_SUFFIXES:
+                for path in out_dir.glob(f"{stem}.{suffix}"):
+                    path.unlink(missing_ok=True)
     comm.barrier()
 
 

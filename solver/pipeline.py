@@ -14,7 +14,7 @@ from mpi4py import MPI
 from solver import compat, continuation, metrics, sequencing
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
-from solver.nonlinear import SolveInfo, log
+from solver.nonlinear import SolveInfo, SolverError, log
 from solver.problem import TapeProblem
 from solver.scene import Scene
 
@@ -93,8 +93,10 @@ def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
         output.start(solver.t0)
         try:
             info = solver.solve()
-        finally:
+        except SolverError:  # on every rank: the series and the last checkpoint up to the failure
             output.close(solver)
+            raise
+        output.close(solver)  # (after anything else, one rank may be alone: no collective call)
     finally:
         solver.destroy()  # its TS and matrices, and its defaults under transient_
     data = metrics.owned_data(problem)

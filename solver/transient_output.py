@@ -3,7 +3,8 @@
 * ``series.xdmf`` + ``series.h5``: w [m], h [m], pc [Pa] and (with air) p_minus_pa [Pa] as
   degree-1 fields (the vertex values of the Q2 solution) at the start, at the first accepted step
   at or past every ``transient.output_interval``, and at the end (times as taken). Written under
-  ``series.tmp.*`` and renamed when the run ends, so a series that is there is complete.
+  ``series.tmp.*`` and renamed when the run ends (or fails: then up to the failure), so a
+  series that is there has every entry it names.
 * ``history.csv``: one row per accepted step: t_s, dt_s, speed_fraction, tension_fraction,
   traction_ratio, flying_height_m, min_land_clearance_m, rate_per_s (max|U_t| / max|U|), with the
   definitions of ``summary.json``. A restart keeps the rows up to its start time.
