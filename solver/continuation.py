@@ -377,9 +377,10 @@ def _rejected(solver, start_try: float) -> SolveInfo:
 
 
 def _restore(problem, state) -> None:
-    """Put the last converged ``state`` back into the problem's unknown."""
+    """Put the last converged ``state`` back into the problem's unknown (and its w, p)."""
     state.copy(compat.petsc_vec(problem.u))
     problem.u.x.scatter_forward()
+    problem.sync()
 
 
 class BelowVacuum(SolverError):

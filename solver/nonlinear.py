@@ -82,11 +82,12 @@ STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
 # a tape that does not touch the lands (P0 changes nothing) started at 5.3e-17, crept to 4.8e-17
 # and stalled; the path shrank the step to nothing and gave up (runs/recorded/
 # stress_test_part10.txt). A stall below the same bound is convergence too; a stall on a plateau
-# above it (the full width's soft asperities at 2e-10) is still a stall.
+# above it (the full width's soft asperities at 2e-10) is still a stall. (PETSc's code
+# CONVERGED_FNORM_ABS; reported as CONVERGED_ON_PATH.)
 CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
 # A loose solve (an intermediate state, a starting point: ``accept`` > 0) that stalls on a
 # plateau at most ``accept`` times its initial residual norm is taken as converged there
-# (reported as CONVERGED_ITS): Newton has found the state that plateau stands for, and what
+# (PETSc's code CONVERGED_ITS, reported as CONVERGED_ON_PLATEAU): Newton has found the state that plateau stands for, and what
 # follows solves from it. On (500, 300) um at 0.707 of the default sizes the coarse level's full
 # speed plateaus at 6e-9 - 1.5e-8 from 1e-5 - 2e-4 (its STEP_RTOL target: 1e-10 - 2e-9); retried
 # closer every time, the path gave up at 0.95 of the speed and the direct path took 116 s.
@@ -275,6 +276,7 @@ class SteadySolver:
             self._scale = 0.0  # the largest initial residual norm of the converged solves so far
             self._reuse = 0.0 if vi else reuse
             self._chord = False  # the last step reused a factorisation
+            self._verdict = None  # the name of this solver's own convergence test that passed
             self.reused = 0  # steps of the current (or last) solve that reused a factorisation
             self._path_rtol = snes.getTolerances()[0]  # numerics.rtol, or -<prefix>snes_rtol
             if not vi:
@@ -306,7 +308,7 @@ class SteadySolver:
         rtol, atol, stol, max_it = snes.getTolerances()
         reasons = PETSc.SNES.ConvergedReason
         if it == 0:
-            self._history, self._chord = [], False
+            self._history, self._chord, self._verdict = [], False, None
         self._history.append(fnorm)
         if fnorm != fnorm:
             return reasons.DIVERGED_FNORM_NAN
@@ -314,7 +316,7 @@ class SteadySolver:
             return reasons.CONVERGED_FNORM_ABS
         on_path = fnorm <= min(rtol, self._path_rtol) * self._scale
         if it == 0 and on_path:
-            return CONVERGED_ON_PATH
+            return self._own(CONVERGED_ON_PATH, "CONVERGED_ON_PATH")
         if it > 0 and fnorm <= rtol * self._history[0]:
             return reasons.CONVERGED_FNORM_RELATIVE
         if it > 0 and ynorm <= stol * xnorm:
@@ -324,9 +326,17 @@ class SteadySolver:
         if (self._stall and it >= STALL_WINDOW
                 and fnorm > STALL_FACTOR * self._history[it - STALL_WINDOW]):
             if on_path:
-                return CONVERGED_ON_PATH
-            return PLATEAU if fnorm <= self._accept * self._history[0] else STALLED
+                return self._own(CONVERGED_ON_PATH, "CONVERGED_ON_PATH")
+            if fnorm <= self._accept * self._history[0]:
+                return self._own(PLATEAU, "CONVERGED_ON_PLATEAU")
+            return STALLED
         return reasons.ITERATING
+
+    def _own(self, reason, name: str):
+        """One of this solver's own tests passed: PETSc's ``reason`` code, ``name`` reported
+        (PETSc's name of that code would say atol, or the iteration limit)."""
+        self._verdict = name
+        return reason
 
     def _J(self, snes, x, A, P):
         h = self._history
@@ -450,7 +460,8 @@ class SteadySolver:
         self._update(self.x)
         self.problem.sync()
         reason = self.snes.getConvergedReason()
-        info = SolveInfo(reason > 0, reason, reason_name(reason), self.snes.getIterationNumber(),
+        name = self._verdict if reason > 0 and self._verdict else reason_name(reason)
+        info = SolveInfo(reason > 0, reason, name, self.snes.getIterationNumber(),
                          self.snes.getLinearSolveIterations(), wall, reused_jacobians=self.reused)
         log.info("%s: %s after %d Newton iterations, %.2f s", what, info.reason_name,
                  info.newton_iterations, wall)

@@ -61,6 +61,7 @@ class DropDiagonalRows:
         self.b = self.x = self.work = None  # the reduced system's vectors, b's layout for A x
         self.clear_failure()
         self.retries = 0
+        self.margin_given = None  # (option, its value before a retry raised it, or None)
 
     def clear_failure(self) -> None:
         """Forget the last failure (a new nonlinear solve begins)."""
@@ -120,14 +121,18 @@ class DropDiagonalRows:
 
     def _more_workspace(self) -> bool:
         """After a MUMPS workspace error: raise ICNTL(14) (to at least 100 %, doubling it) in
-        the options database and factorise again from scratch. False if it was not that error
+        the options database (for this solver: put back as it was on destroy) and factorise
+        again from scratch. False if it was not that error
         or WORKSPACE_RETRIES are spent."""
         info = mumps_infog(self.ksp)
         if info is None or info[0] not in MUMPS_WORKSPACE_ERRORS or self.retries >= WORKSPACE_RETRIES:
             return False
         self.retries += 1
         margin = max(2 * self.ksp.getPC().getFactorMatrix().getMumpsIcntl(14), 100)
-        PETSc.Options()[self.ksp.getOptionsPrefix() + "mat_mumps_icntl_14"] = margin
+        key, options = self.ksp.getOptionsPrefix() + "mat_mumps_icntl_14", PETSc.Options()
+        if self.margin_given is None:
+            self.margin_given = (key, options.getString(key, None))
+        options[key] = margin
         PETSc.Sys.Print(f"MUMPS INFOG(1) = {info[0]} (workspace too small): factorising again "
                         f"with -{self.ksp.getOptionsPrefix()}mat_mumps_icntl_14 {margin}",
                         comm=self.sub.comm)
@@ -144,6 +149,12 @@ class DropDiagonalRows:
             self.ksp.view(viewer)
 
     def destroy(self, pc: PETSc.PC) -> None:
+        if self.margin_given is not None:  # the next solver under the prefix starts as given
+            key, value = self.margin_given
+            if value is None:
+                PETSc.Options().delValue(key)
+            else:
+                PETSc.Options()[key] = value
         for obj in (self.ksp, self.sub, self.kept, self.scatter, self.b, self.x, self.work):
             if obj is not None:
                 obj.destroy()

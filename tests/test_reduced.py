@@ -96,7 +96,9 @@ def test_workspace_error_is_retried_with_a_larger_margin():
     assert info.converged and context.retries == 1
     assert PETSc.Options().getInt(prefix + "reduced_mat_mumps_icntl_14") == 100
     assert context.ksp.getPC().getFactorMatrix().getMumpsIcntl(14) == 100
-    solver.destroy()
+    solver.destroy()  # the next solver under the prefix starts from the margin given, not 100
+    assert PETSc.Options().getInt(prefix + "reduced_mat_mumps_icntl_14") == -100
+    PETSc.Options().delValue(prefix + "reduced_mat_mumps_icntl_14")
 
 
 def test_diagonal_only_rows_by_value():

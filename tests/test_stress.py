@@ -303,11 +303,13 @@ def test_a_loose_step_that_plateaus_far_below_its_start_is_converged(plateau, ac
     norms = [1e-4, 1e-7, 0.95e-7 * plateau / 7e-8, 0.9e-7 * plateau / 7e-8, plateau]
     fake = SimpleNamespace(_history=[], _stall=True, _accept=accept, _path_rtol=1e-9, _scale=1.0,
                            _chord=False)
+    fake._own = lambda reason, name: nonlinear.SteadySolver._own(fake, reason, name)
     snes = SimpleNamespace(getTolerances=lambda: (1e-5, 1e-50, 0.0, 15))
     reasons = [nonlinear.SteadySolver._converged(fake, snes, it, (1.0, 1.0, f)) for it, f in enumerate(norms)]
     assert reasons[:-1] == [PETSc.SNES.ConvergedReason.ITERATING] * (len(norms) - 1)
     assert reasons[-1] == getattr(nonlinear, expected)
     assert (reasons[-1] > 0) == (expected == "PLATEAU")
+    assert fake._verdict == ("CONVERGED_ON_PLATEAU" if expected == "PLATEAU" else None)  # not _ITS
 
 
 def test_only_loose_continuation_steps_accept_a_plateau(monkeypatch):
@@ -349,7 +351,7 @@ def test_a_solve_that_starts_converged_on_its_path_takes_no_newton_step():
         solver.destroy()
     assert first.converged and first.newton_iterations > 0
     assert again.converged and again.newton_iterations == 0
-    assert again.reason_name == "CONVERGED_FNORM_ABS"
+    assert again.reason_name == "CONVERGED_ON_PATH"  # PETSc's code says atol: not what passed
 
 
 class _ReachSolver(_StandIn):
