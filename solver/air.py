@@ -20,6 +20,10 @@ Pe = 3). Until 2026-12-22 tau was that min, whose kink at Pe = 3 made the Jacobi
 cells crossed it: Newton crept at residuals of 1e-8 on full-width scenes with the tape's edge on
 a land (roller.pattern_offset = 0 or 0.1 mm: the mesh sequencing fell back, 100 s, or failed).
 
+tau is the 1D optimum of linear elements; at the default Q2 pressure it is kept with hx the
+cell size (a choice the refinement studies measure, runs/recorded/refinement_default*.txt, not
+the 1D theory: it may be more diffusive than Q2 needs).
+
 The unknown is p_hat = (p - pa) / BWP; grooves and tape edges are Dirichlet p_hat = 0.
 
 Transient runs add the squeeze term 12 mu d(rho h)/dt (PHYSICS.md: 6 mu (2 d(ph)/dt + ...)),

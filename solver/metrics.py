@@ -203,8 +203,8 @@ def load_shares(balance: dict) -> dict:
 
 
 def centre_line_overpressure(problem) -> float:
-    """max over the wrap-centre line of (p - pa) / BWP (0 without air), from the Q1 nodes of the
-    node column nearest the wrap centre."""
+    """max over the wrap-centre line of (p - pa) / BWP (0 without air), from the pressure's nodes
+    on the node column nearest the wrap centre."""
     if not problem.with_air:
         return 0.0
     comm, t = problem.domain.comm, problem.domain.tags
@@ -276,11 +276,19 @@ def contact_pattern(problem, data: Owned, land: int, x: float, threshold: float 
     corners = bool(active[0] and active[-1])
     inner = active.copy()
     inner[[0, -1]] = False
-    cell = float(np.max(np.diff(y)) * 2) if y.size > 1 else 0.0  # Q2: two node gaps per cell
+    cell = _largest_cell(y, problem.scene.numerics.degree)
     if not inner.any():
         return ContactPattern(1, corners, 0.0, cell)
     width = float(y[inner].max() - y[inner].min())
     return ContactPattern(2 if width <= cell else 3, corners, width, cell)
+
+
+def _largest_cell(y: np.ndarray, degree: int) -> float:
+    """The largest cell [m] across a node column ``y`` of Q_degree nodes (every degree-th
+    node a cell's vertex, whatever the spacing inside a cell)."""
+    if y.size <= degree:
+        return 0.0
+    return float(np.max(y[degree::degree] - y[:-degree:degree]))
 
 
 @dataclass
@@ -289,7 +297,7 @@ class EdgeContact:
     clearance_m: float    # h at the edge
     width_m: float        # how far from the edge h < sigma (0: no contact)
     seal_width_m: float   # how far from the edge h < the film floor (0: none)
-    edge_cell_m: float    # the edge cell's size across the land (two node gaps: Q2)
+    edge_cell_m: float    # the edge cell's size across the land (degree node gaps)
 
 
 def _width_below(s: np.ndarray, h: np.ndarray, level: float) -> float:
@@ -316,4 +324,9 @@ def edge_contact(problem, data: Owned, land: int, x: float) -> EdgeContact:
     scene = problem.scene
     return EdgeContact(float(h[0]), _width_below(s, h, scene.contact.engagement_height),
                        _width_below(s, h, scene.air.film_floor),
-                       float(s[2] - s[0]) if s.size > 2 else float("nan"))
+                       _edge_cell(s, scene.numerics.degree))
+
+
+def _edge_cell(s: np.ndarray, degree: int) -> float:
+    """The size [m] of the cell at s[0] of a Q_degree node column (NaN without one)."""
+    return float(s[degree] - s[0]) if s.size > degree else float("nan")

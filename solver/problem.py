@@ -1,7 +1,8 @@
 """The steady tape problem on a Domain: shell + contact (+ air), its BCs and bounds.
 
 Without air the unknown is the deflection alone; with air it is the pair (w, p) in one mixed
-space (Q2 deflection, Q1 pressure by default), solved monolithically.
+space (Q2 deflection and Q2 pressure by default: numerics.degree, numerics.pressure_degree),
+solved monolithically.
 
 Scaling (the one place it is stated): the unknowns are w_hat = w / LENGTH_SCALE (w in um) and
 p_hat = (p - pa) / BWP; the shell residual is divided by BWP and the Reynolds residual by

@@ -50,8 +50,12 @@ Interpretations (the source text is garbled; see also the README)
 5. ``L_w``, ``G_w`` are FULL land and groove widths (``2LL``, ``2LG`` of the scene tables),
    ``G_D`` the groove depth; the land spacing is taken as zero in (1.5.5) (that gives 1.5.6),
    the initial spacing ``h_i >> a`` so ``1/h_i^2`` is dropped from the squeeze time, and ``a``
-   is the asperity height [m].  ``V`` in (1.5.4) is the web speed (web and roller surface move
-   together, as in the foil-bearing result ``h0 = 0.643 R (6 mu V / T)^(2/3)``).
+   is the asperity height [m].  ``V`` in (1.5.4) is the web speed, as the text writes it.
+   That is the foil-bearing result ``h0 = 0.643 R (6 mu U / T)^(2/3)`` rearranged for
+   ``U = V``, one moving surface; with the roller turning with the web, this project's
+   Reynolds equation has ``U = Vt + Vr = 2 V`` (PHYSICS.md, classical limit), which would
+   double ``Pa``.  The text's form is kept: it is the model compared against, not this
+   project's film.
 6. The traction coefficient is ``fe / f``: 1 at rest (no air, full wrap), 0 when all wrap is
    lost.  ``valid`` is ``B < 38.4`` (strict); the result is still computed where it is False.
 

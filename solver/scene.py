@@ -261,7 +261,7 @@ class Numerics(_Params):
     degree: int = _int(2, ge=2, le=4, doc="Lagrange degree of the deflection (C0 interior penalty)")
     pressure_degree: int = _int(2, ge=1, le=3, doc="Lagrange degree of the air pressure (Q1 "
                                 "converges at first order only: runs/recorded/refinement_default_q*.txt)")
-    penalty: float = _q(8.0, gt=0, doc="C0-IP penalty factor alpha (times D/h)")
+    penalty: float = _q(8.0, gt=0, doc="C0-IP penalty factor: alpha = penalty p (p - 1) / 2 (times D/h) at deflection degree p, penalty itself at the default 2")
     quadrature_degree: int = _int(6, ge=2, le=12, doc="quadrature for the nonlinear terms")
     coarse_mesh: str = _choice("auto", ("auto", "on", "off"),
                                doc="mesh sequencing (solver.sequencing): the continuation runs on a "

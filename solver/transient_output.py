@@ -1,7 +1,7 @@
 """Output of a transient run: XDMF time series, CSV time histories and atomic checkpoints.
 
 * ``series.xdmf`` + ``series.h5``: w [m], h [m], pc [Pa] and (with air) p_minus_pa [Pa] as
-  degree-1 fields (the vertex values of the Q2 solution) at the start, at the first accepted step
+  degree-1 fields (the vertex values of the solution) at the start, at the first accepted step
   at or past every ``transient.output_interval``, and at the end (times as taken). Written under
   ``series.tmp.*`` and renamed when the run ends (or fails: then up to the failure), so a
   series that is there has every entry it names.

@@ -197,12 +197,25 @@ def test_edge_contact_width_is_where_the_clearance_reaches_sigma(edge_clearance,
     problem = SimpleNamespace(domain=SimpleNamespace(comm=MPI.COMM_WORLD,
                                                      lands=[(0, y0, y0 + 200e-6), (1, y0, y0 + 200e-6)]),
                               scene=SimpleNamespace(contact=SimpleNamespace(engagement_height=90e-9),
-                                                    air=SimpleNamespace(film_floor=10e-9)))
+                                                    air=SimpleNamespace(film_floor=10e-9),
+                                                    numerics=SimpleNamespace(degree=2)))
     e = metrics.edge_contact(problem, data, 0, 2.01e-3)
     assert e.clearance_m == pytest.approx(edge_clearance)
     assert e.width_m == pytest.approx(width, rel=1e-12, abs=1e-18)
     assert e.seal_width_m == pytest.approx(seal, rel=1e-12, abs=1e-18)
     assert e.edge_cell_m == pytest.approx(2e-6)
+    problem.scene.numerics.degree = 3  # three node gaps per cell (it took two whatever the degree)
+    assert metrics.edge_contact(problem, data, 0, 2.01e-3).edge_cell_m == pytest.approx(3.5e-6)
+
+
+@pytest.mark.parametrize("degree, y_um, largest", [
+    (2, [0, 1, 2, 4, 6], 4e-6), (3, [0, 1, 2, 3, 5, 8, 9], 6e-6),
+    (4, [0, 0.5, 1, 1.5, 2, 4, 6, 7, 10], 8e-6), (2, [0, 1], 0.0)])
+def test_the_largest_cell_of_a_node_column_spans_degree_node_gaps(degree, y_um, largest):
+    """metrics._largest_cell, what contact_pattern tells a line contact from a patch by: every
+    degree-th node is a vertex, the nodes inside a cell need not be evenly spaced (dolfinx 0.9's
+    GLL points at degree 3 and 4)."""
+    assert metrics._largest_cell(np.array(y_um) * 1e-6, degree) == pytest.approx(largest)
 
 
 @pytest.mark.slow
