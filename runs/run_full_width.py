@@ -235,6 +235,12 @@ def report(figures: dict, out_dir: Path, say) -> None:
         say(f"transient: {tr['reason_name']} at t = {tr['time_s']:.4g} s, {tr['steps']} steps "
             f"({tr['rejected_steps']} rejected), dt {tr['dt_smallest_s']:.3g} - "
             f"{tr['dt_largest_s']:.3g} s, {tr['wall_time_s']:.1f} s")
+        tolerance = figures["scene"]["transient"]["steady_tolerance"]
+        if tolerance > 0 and not tr["steady"]:
+            say(f"warning: not steady: transient.final_time came first, with max|du/dt| / max|u| "
+                f"= {tr['rate_per_s']:.3g} /s above transient.steady_tolerance = {tolerance:g} /s; "
+                "the figures are of the state at that time (a longer final_time, or a restart "
+                "from its checkpoint, goes on)")
     say(f"converged: {s['snes_reason_name']} after {s['newton_iterations']} Newton iterations "
         f"({s.get('reused_jacobians', 0)} reusing a factorisation), "
         f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "

@@ -206,7 +206,7 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
     start = time.perf_counter()
     coarse = coarse_scene(scene)
     fine_start = problem.u.x.array.copy()  # initial_guess() sets w only, not the pressure
-    stage = "on its coarse mesh"
+    stage, c_problem = "on its coarse mesh", None
     try:
         c_problem = TapeProblem(build_domain(geometry_params(coarse), problem.domain.comm), coarse)
         log.info("mesh sequencing: the path on a coarse mesh of %d cells, then Newton on the "
@@ -214,7 +214,7 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
         c_problem.initial_guess()
         first = continuation.solve(c_problem, coarse, loose=True)
         transfer(c_problem, problem)
-        del c_problem
+        c_problem = None
         stage = "on the scene's mesh"
         last = _finish(problem, scene)
     except OutOfReach as err:
@@ -223,13 +223,21 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
         where = "the coarse mesh" if stage == "on its coarse mesh" else "the scene's mesh"
         raise OutOfReach(f"on {where} of the mesh sequencing: {err}") from None
     except SolverError as err:
-        # the diagnosis alone: the advice is for the direct path's failure, if it fails too
-        say(f"mesh sequencing, {stage}: {err.diagnosis} Solving on the scene's mesh from rest "
-            f"instead.")
-        problem.u.x.array[:] = fine_start
-        problem.u.x.scatter_forward()
-        info = continuation.solve(problem, scene)
-        return dataclasses.replace(info, wall_time_s=time.perf_counter() - start)
+        failure = err.diagnosis  # the advice is for the direct path's failure, if it fails too
+    else:
+        return _sequenced(first, last, start)
+    # out of the except block, so that its traceback holds no frame of the coarse problem, and
+    # that problem gone: the direct path does not carry the coarse mesh, forms and vectors
+    c_problem = None
+    say(f"mesh sequencing, {stage}: {failure} Solving on the scene's mesh from rest instead.")
+    problem.u.x.array[:] = fine_start
+    problem.u.x.scatter_forward()
+    info = continuation.solve(problem, scene)
+    return dataclasses.replace(info, wall_time_s=time.perf_counter() - start)
+
+
+def _sequenced(first: SolveInfo, last: SolveInfo, start: float) -> SolveInfo:
+    """The SolveInfo of the coarse path ``first`` and the finish ``last``, timed from ``start``."""
     return SolveInfo(True, last.reason, last.reason_name,
                      first.newton_iterations + last.newton_iterations,
                      first.linear_iterations + last.linear_iterations,

@@ -233,6 +233,13 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
     second = json.loads((again / "summary.json").read_text())
     assert second["transient"]["time_s"] > tr["time_s"]
     assert second["traction_ratio"] == pytest.approx(summary["traction_ratio"], rel=1e-6)
+    assert "not steady" not in proc.stdout
+    # transient.final_time before the steady tolerance: the run has converged (the TS's reason),
+    # and says its state is not steady
+    short = run([*args, "--set", "transient.final_time=100 ns", "--set",
+                 "transient.steady_tolerance=1e-30 1/s"], ranks=1)
+    assert short.returncode == 0, short.stderr[-3000:]
+    assert "warning: not steady: transient.final_time came first" in short.stdout
 
 
 def benchmark_transient():
