@@ -324,7 +324,8 @@ class Transient(_Params):
 class Output(_Params):
     table = "output"
     directory: str = field(default="results", metadata=dict(kind="str"))
-    fields: bool = _flag(True, "write fields.xdmf/.h5")
+    fields: bool = _flag(True, "write fields.xdmf/.h5 and the two cross-section CSVs "
+                               "(false: summary.json alone)")
 
 
 TABLES = {cls.table: cls for cls in (Tape, Roller, Operation, Air, Contact, Analysis, Numerics,
@@ -370,6 +371,12 @@ class Scene:
         if r.grooved and r.land_width + r.groove_width > t.width:
             raise SceneError(f"roller.land_width + roller.groove_width = "
                              f"{r.land_width + r.groove_width:g} m must be <= tape.width = {t.width:g} m")
+        if not r.grooved:
+            for key, value in (("roller.pattern_offset", r.pattern_offset),
+                               ("numerics.h_groove_edge", self.numerics.h_groove_edge)):
+                if value is not None:
+                    raise SceneError(f"{key} = {value:g} m: a smooth roller (roller.grooved = "
+                                     "false) has no land-groove pattern for it to set; leave it out")
         if r.pattern_offset is not None and r.pattern_offset >= t.width:
             raise SceneError(f"roller.pattern_offset = {r.pattern_offset:g} m must be < tape.width")
         if t.thickness > r.radius / THIN_SHELL_RATIO:

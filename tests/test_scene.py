@@ -357,6 +357,11 @@ ERROR_CASES = {
            "transient.tension_schedule=0 ms: 1, 1 ms: 0.5"),
         "operation.tape_speed = 30 m/s", "t = 0.001 s", "0.5 of the tension", "28.3 m/s",
         "supercritical"),
+    # a smooth roller has no pattern
+    "pattern offset on a smooth roller": (*S("roller.grooved=false", "roller.pattern_offset=1 mm"),
+                                          "roller.pattern_offset = 0.001 m", "smooth roller"),
+    "groove edge on a smooth roller": (*S("roller.grooved=false", "numerics.h_groove_edge=20 um"),
+                                       "numerics.h_groove_edge = 2e-05 m", "smooth roller"),
     # single-land cell
     "cell on a smooth roller": (*S("analysis.domain=single-land", "roller.grooved=false"),
                                 "roller.grooved", "single-land", "full-width"),
