@@ -131,7 +131,7 @@ class DropDiagonalRows:
         margin = max(2 * self.ksp.getPC().getFactorMatrix().getMumpsIcntl(14), 100)
         key, options = self.ksp.getOptionsPrefix() + "mat_mumps_icntl_14", PETSc.Options()
         if self.margin_given is None:
-            self.margin_given = (key, options.getString(key, None))
+            self.margin_given = (key, options.getString(key) if options.hasName(key) else None)
         options[key] = margin
         PETSc.Sys.Print(f"MUMPS INFOG(1) = {info[0]} (workspace too small): factorising again "
                         f"with -{self.ksp.getOptionsPrefix()}mat_mumps_icntl_14 {margin}",
@@ -151,10 +151,11 @@ class DropDiagonalRows:
     def destroy(self, pc: PETSc.PC) -> None:
         if self.margin_given is not None:  # the next solver under the prefix starts as given
             key, value = self.margin_given
-            if value is None:
-                PETSc.Options().delValue(key)
-            else:
-                PETSc.Options()[key] = value
+            options = PETSc.Options()
+            if value is not None:
+                options[key] = value
+            elif options.hasName(key):  # another solver under the prefix may have put it back
+                options.delValue(key)
         for obj in (self.ksp, self.sub, self.kept, self.scatter, self.b, self.x, self.work):
             if obj is not None:
                 obj.destroy()

@@ -101,6 +101,22 @@ def test_workspace_error_is_retried_with_a_larger_margin():
     PETSc.Options().delValue(prefix + "reduced_mat_mumps_icntl_14")
 
 
+def test_a_raised_margin_that_was_not_given_is_taken_out_again():
+    """A workspace retry on a prefix with no ICNTL(14) given: destroy takes the raised value out
+    of the options database (the next solver there starts from MUMPS's own margin), also where
+    another solver under the prefix took it out first."""
+    from solver.reduced import DropDiagonalRows
+    key = "no_margin_test_reduced_mat_mumps_icntl_14"
+    for taken_out_first in (False, True):
+        context = DropDiagonalRows()
+        context.margin_given = (key, None)  # what _more_workspace records when nothing was given
+        PETSc.Options()[key] = 100
+        if taken_out_first:
+            PETSc.Options().delValue(key)
+        context.destroy(None)
+        assert not PETSc.Options().hasName(key)
+
+
 def test_diagonal_only_rows_by_value():
     """Rows kept: any nonzero value off the diagonal, however small. Dropped: only the diagonal
     is nonzero, explicit zeros off it included (what dolfinx leaves in a Dirichlet row's
