@@ -12,9 +12,12 @@ def _end_sequences(length, h_a, h_b, h_max, growth):
     """
     left, right = [], []
     total = 0.0
+    # past these exponents both sizes are at h_max: capped, growth ** n cannot overflow (it
+    # did past about 709 / ln(growth) cells on one side, 1750 at growth 1.5)
+    top_a, top_b = (_capped_exponent(h, h_max, growth) for h in (h_a, h_b))
     while total < length * (1.0 - 1e-12):
-        na = min(h_a * growth ** len(left), h_max)
-        nb = min(h_b * growth ** len(right), h_max)
+        na = min(h_a * growth ** min(len(left), top_a), h_max)
+        nb = min(h_b * growth ** min(len(right), top_b), h_max)
         if na <= nb:
             left.append(na)
             total += na
@@ -24,6 +27,13 @@ def _end_sequences(length, h_a, h_b, h_max, growth):
         if len(left) + len(right) > 10_000_000:
             raise ValueError("graded_nodes: more than 1e7 cells requested")
     return left + right[::-1]
+
+
+def _capped_exponent(h, h_max, growth) -> int:
+    """An exponent n with h growth^n >= h_max (0 where the size cannot grow)."""
+    if growth <= 1.0 or h >= h_max:
+        return 0
+    return int(math.log(h_max / h) / math.log(growth)) + 2
 
 
 def graded_sizes(a, b, h_end_a, h_end_b, h_max, growth=1.3):

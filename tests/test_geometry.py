@@ -309,3 +309,19 @@ def test_single_land():
     assert np.allclose(m["facets"][SYMMETRY_LOW][:, 1], -ym)
     assert np.allclose(m["facets"][SYMMETRY_HIGH][:, 1], ym)
     assert m["types"] == [3]
+
+
+def test_a_long_run_of_capped_cells_does_not_overflow():
+    """Thousands of cells at h_max on one side: growth ** n was taken before the cap and
+    overflowed (OverflowError past about 709 / ln(growth) cells, 1750 at growth 1.5: a smooth
+    roller's width at h_land = 7 um), where the 1e7-cell guard should be the only limit."""
+    from geometry import FullWidthGeometry, mesh_counts
+    from geometry.grading import graded_sizes
+    sizes = graded_sizes(0.0, 1e-2, 1e-6, 2e-6, 5e-6, 1.5)
+    assert sizes.size > 1750 and sizes.max() <= 5e-6 * (1 + 1e-12)
+    assert max((sizes[1:] / sizes[:-1]).max(), (sizes[:-1] / sizes[1:]).max()) <= 1.5 + 1e-12
+    length = 7.1e-3
+    p = FullWidthGeometry(length=length, width=12.7e-3, land_width=300e-6, groove_width=500e-6,
+                          wrap_start=length / 4, wrap_end=3 * length / 4, grooved=False,
+                          growth=1.5, h_land=7e-6, h_land_edge=5e-6)
+    assert mesh_counts(p)[1] > 1750
