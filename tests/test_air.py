@@ -1,4 +1,5 @@
 """The air film: the classical foil-bearing limit, and the coupled grooved problem at speed."""
+import dataclasses
 import logging
 
 import numpy as np
@@ -114,9 +115,9 @@ def test_air_pressure_extremes_in_summary(grooved):
     # the grooves are ambient (p_hat = 0 there), the wrap centre is above it
     assert figures["air_overpressure_min_over_bwp"] <= 0.0 <= figures["air_overpressure_max_over_bwp"]
     assert figures["air_overpressure_max_over_bwp"] >= figures["air_overpressure_over_bwp_centre"]
-    assert figures["air_pressure_min_Pa"] == pytest.approx(
-        scene.air.ambient_pressure * (1 + figures["air_overpressure_min_over_bwp"]
-                                      * scene.belt_wrap_pressure / scene.air.ambient_pressure))
+    p_min = result.problem.domain.comm.allreduce(float(result.problem.p.x.array.min()), op=MPI.MIN)
+    assert figures["air_pressure_min_Pa"] == pytest.approx(  # the pressure's own smallest dof
+        scene.air.ambient_pressure + scene.belt_wrap_pressure * p_min, rel=1e-12)
     assert figures["air_pressure_min_Pa"] > 0
     assert len(figures["air_pressure_min_point_m"]) == 2
 
@@ -147,8 +148,9 @@ def test_the_film_floor_enters_the_reynolds_coefficients(grooved):
     """air.film_floor (the problem's h_floor) is what the film sees where the tape rests on the
     asperities: from the converged state, Newton with the floor 4 times larger lifts the smallest
     pressure (the suction past the edge land's contact spot) by far more than it moves the
-    traction ratio. On this coarse mesh the suction is weak (-1.20 -> -1.18 BWP, traction the same
-    to 4 digits); on the default mesh 10 -> 40 nm gave -8.9 -> -3.2 BWP against +1.75 % traction
+    traction ratio. On this coarse mesh the suction is weak (-1.202 -> -1.182 BWP, 1.7 %, against
+    traction 0.41191 -> 0.41272, 0.2 %; the test read the first state's traction again until
+    2026-12-25, so its change was 0); on the default mesh 10 -> 40 nm gave -8.9 -> -3.2 BWP against +1.75 % traction
     (README, Film floor; runs/recorded/film_floor_default.txt)."""
     from solver.nonlinear import SteadySolver
     scene, result, figures = grooved
@@ -158,7 +160,8 @@ def test_the_film_floor_enters_the_reynolds_coefficients(grooved):
     solver = SteadySolver(problem, rtol=scene.numerics.rtol)
     try:
         info = solver.solve("the floor times 4")
-        raised = summary(result)
+        # the summary of the new state (result.data is the snapshot of the first solve's)
+        raised = summary(dataclasses.replace(result, data=metrics.owned_data(problem)))
     finally:
         solver.destroy()
         problem.c["h_floor"].value = scene.air.film_floor
@@ -169,7 +172,7 @@ def test_the_film_floor_enters_the_reynolds_coefficients(grooved):
     traction, traction4 = figures["traction_ratio"], raised["traction_ratio"]
     assert low < low4 < 0
     change = abs(traction4 / traction - 1)
-    assert change < 0.1
+    assert 0 < change < 0.1
     assert (low4 - low) / abs(low) > 5 * change
 
 

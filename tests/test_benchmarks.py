@@ -1,6 +1,6 @@
 """The work-precision benchmark's reference and error arithmetic (runs/benchmarks/work_precision.py),
 two_core_ceiling.py's commands and log reading, sequencing_check.py's cases, film_floor_study.py's
-and traction_budget.py's tables and input checks."""
+and traction_budget.py's tables and input checks, refinement_study.py's choice of levels."""
 import importlib.util
 import math
 import re
@@ -110,8 +110,10 @@ def test_borrowed_reference_levels_of_the_same_scene_and_discretisation(tmp_path
     assert "not checked" in note
 
 
-@pytest.mark.parametrize("case", ["another tension", "another code", "default failed"])
-def test_borrowed_reference_refused(tmp_path, case):
+@pytest.mark.parametrize("case, why", [("another tension", "ref 0.5"),
+                                       ("another code", "the code changed"),
+                                       ("default failed", "did not converge")])
+def test_borrowed_reference_refused(tmp_path, case, why):
     earlier = {name: _run(_scene(growth=1.3), 0.353) for name, _ in wp.REFERENCE}
     earlier["growth 1.5"] = _run(_scene(growth=1.5), 0.35545)
     default = _run(_scene(), 0.35545)
@@ -121,7 +123,7 @@ def test_borrowed_reference_refused(tmp_path, case):
         earlier["growth 1.5"]["traction_ratio"] = 0.35546
     else:
         default = {"converged": False, "message": "stalled"}
-    with pytest.raises(SystemExit, match="ref 0.5|the code changed|did not converge"):
+    with pytest.raises(SystemExit, match=why):  # each case for its own reason
         wp.borrowed_reference(_write(tmp_path, earlier), default)
 
 

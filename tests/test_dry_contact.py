@@ -4,7 +4,8 @@ Full width with every land, Ch. 5 tape (Table 5.1: E 9 GPa, c 6.4 um, R 7.615 mm
 the wrap centre each interior land must carry the closed form's line load within 1% (measured: 0.02-0.1 %), and the
 contact pattern across it (corners only / corners and centre line / corners and a patch) must be
 the closed form's state. "Interior" = the whole land more than 4 C from either tape edge (the
-free edges perturb the two outermost lands on each side by up to ~40%; see test output).
+free edges perturb the two outermost lands on each side by up to ~40%; see test output). Also
+the single-land cell's three states, and the summary where the closed form cannot be evaluated.
 """
 import numpy as np
 import pytest
@@ -61,7 +62,7 @@ def test_full_width_matches_closed_form(land_um, groove_um):
     # lands, stays a small fraction of the asperity height (90 nm)
     assert figures["max_penetration_m"] < 20e-9
     x_centre = 0.5 * (scene.roller.wrap_start + scene.roller.wrap_end)
-    for k in inner[len(inner) // 2: len(inner) // 2 + 1]:
+    for k in inner:
         pattern = metrics.contact_pattern(result.problem, result.data, k, x_centre)
         assert pattern.corners
         assert pattern.state == exact.state, (pattern, exact.state, exact.half_patch_width)

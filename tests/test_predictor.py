@@ -32,7 +32,7 @@ def _converged(problem, solver, set_parameter, value):
 ])
 def test_tangent_is_the_derivative_of_the_converged_state(parameter, value, far, closer):
     """(u(v (1 + d)) - u(v)) / ln(1 + d) -> the tangent at v as d -> 0, at first order in d
-    (d = 1e-3 and 1e-2: the difference shrinks tenfold with d); and predicting u(far v), the
+    (d = 1e-2 and 1e-3: the difference shrinks with d, at least fivefold); and predicting u(far v), the
     path's next step, by u(v) + ln(far) t is at least 1 / closer times closer to it than u(v)
     alone."""
     scene = load_scene(None, COARSE)

@@ -1,5 +1,7 @@
 """Stress cases of the operating envelope (runs/benchmarks/stress_test.py) on small meshes:
-every case is a valid scene, and the envelope's hardest corners converge to sensible figures."""
+every case is a valid scene, and the envelope's hardest corners converge to sensible figures;
+and the continuation's and the solver's own rules they rely on (the stall and plateau tests, the
+path's scale, the compliance and film-floor paths, their give-up messages, capped targets)."""
 import math
 import sys
 from pathlib import Path

@@ -1,7 +1,8 @@
 """The traction-map sweep (runs/traction_map.py) run as a user would, under mpirun.
 
 A narrow tape (1.5 mm) on a coarse mesh keeps each case to seconds. These tests start their own
-MPI jobs, so they are skipped inside an MPI-launched pytest.
+MPI jobs, so they are skipped inside an MPI-launched pytest. Beside them, in-process: the
+problem's retarget from case to case, the Rice & Gans validity flag and the findings check.
 """
 import json
 import shutil

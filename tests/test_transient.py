@@ -145,7 +145,7 @@ def test_time_step_refinement_is_second_order(span, radius, short_first):
     *runs, ref = states
     errors = [np.sqrt(comm.allreduce(float(np.sum((a - ref) ** 2)), op=MPI.SUM)) for a in runs]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    print(f"rho_inf {radius}: errors against the 320-step reference {errors}, observed orders {orders}")
+    print(f"rho_inf {radius}: errors against the 640-step reference {errors}, observed orders {orders}")
     assert np.all((orders > 1.8) & (orders < 2.3))
 
 
@@ -363,9 +363,9 @@ def test_load_figures_count_the_tension_a_schedule_applies(fraction):
     traction ratio half its value."""
     from solver import continuation
     from solver.transient_output import Figures
-    scene = load_scene(None, FREE_SPAN[:3] + ["operation.tension=0.02 N", "operation.tape_speed=0",
-                                              *FREE_SPAN[4:9]])
+    scene = load_scene(None, [*FREE_SPAN, "operation.tension=0.02 N", "operation.tape_speed=0"])
     problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    assert scene.operation.tape_speed == 0 and not problem.with_air
     problem.initial_guess()
     problem.set_speed(0.0)
     problem.set_tension(fraction)
