@@ -97,7 +97,8 @@ class FullWidthGeometry:
     inside lands, ``h_groove`` inside grooves, ``h_wrap_line`` at the wrap lines
     (``h_wrap_exit``, if not None, at the exit line x = wrap_end instead),
     ``h_wrap`` inside the wrap, ``h_free`` outside it; ``growth`` in [1, 2] bounds
-    the ratio of neighbouring cell sizes (``growth_x``, if not None, along x instead).
+    the ratio of neighbouring cell sizes within each graded strip (``growth_x``, if not None,
+    along x instead); across a land edge ``h_land_edge`` meets ``h_groove_edge`` as given.
     """
 
     length: float

@@ -154,6 +154,7 @@ def cut_samples(fields: Fields, axis: int, at: float, names: list[str]) -> tuple
     axis (where the piecewise-bilinear fields kink) plus 1001 evenly spaced points."""
     c = fields.points[:, axis]
     s = np.unique(np.concatenate([np.round(c, 12), np.linspace(c.min(), c.max(), 1001)]))
+    s = np.clip(s, c.min(), c.max())  # the rounding may step off the tape at its ends
     pts = np.empty((s.size, 2))
     pts[:, axis], pts[:, 1 - axis] = s, at
     return s, fields.sample(names, pts)

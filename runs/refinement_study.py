@@ -12,8 +12,13 @@ refinement.
 It also prints the smallest air pressure anywhere in the film ((p - pa)/BWP, and its y): on the
 default scene it sits at the wrap exit of the lands by the tape's edges, not on the centre land.
 
-Every mesh size of [numerics] (h_land_edge, h_land, h_groove, h_wrap_line, h_wrap, h_free) is
-multiplied by the factor; factor 1 is the scene's own mesh. A level that does not converge is a
+Every mesh size of [numerics] (h_land_edge, h_land, h_groove, h_wrap_line, h_wrap, h_free, and
+h_groove_edge, h_wrap_exit where set) is multiplied by the factor; factor 1 is the scene's own
+mesh. The growth is kept, so the levels are not similar meshes: halving the sizes adds fewer
+cells to the graded zones than to the rest (about 1.15 times the cells per level of 1.414 on
+the default scene), and the observed order is that of the sizes the factor sets, not of a
+uniform refinement (README, Ch. 4: the error the project states takes a reference graded at
+growth 1.3 for it). The factors must decrease (coarse to fine). A level that does not converge is a
 row that says why; the others are still solved, the Richardson estimate takes the finest three
 converged levels where they are refined by one ratio, and the script exits with status 1.
 Recorded output for the default scene: runs/recorded/refinement_default.txt.
@@ -130,6 +135,9 @@ def main() -> None:
     parser.add_argument("--factors", type=float, nargs="+", default=[2.0, 1.414, 1.0, 0.707])
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     args = parser.parse_args()
+    if any(b >= a for a, b in zip(args.factors, args.factors[1:])) or min(args.factors) <= 0:
+        parser.error(f"--factors {' '.join(f'{f:g}' for f in args.factors)}: positive and "
+                     "decreasing, coarse to fine (the last three converged are the finest)")
     say = print if MPI.COMM_WORLD.rank == 0 else (lambda *a: None)
     rows, failed = [], 0
     say("| factor | h_land_edge um | cells | dofs w + p | traction ratio | flying height nm "

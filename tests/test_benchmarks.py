@@ -188,6 +188,18 @@ def test_refinement_study_takes_the_finest_three_converged_levels(failed, expect
     assert float(default) == pytest.approx(0.37)
 
 
+@pytest.mark.parametrize("factors", [["0.707", "1", "2"], ["2", "2"], ["1", "0"]])
+def test_refinement_study_refuses_factors_that_do_not_refine(monkeypatch, capsys, factors):
+    """Factors must decrease, coarse to fine: finest_three takes the last three converged as
+    the finest (ascending factors labelled the coarsest three so)."""
+    rs = _script("refinement_study", SCRIPT.parents[1])
+    monkeypatch.setattr(rs.sys, "argv", ["refinement_study.py", "--factors", *factors])
+    monkeypatch.setattr(rs, "level", lambda *_: pytest.fail("a level was solved"))
+    with pytest.raises(SystemExit) as exit_info:
+        rs.main()
+    assert exit_info.value.code == 2 and "decreasing, coarse to fine" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("speed, tension, factor, expected", [
     (6.0, 0.7, 1.0, "50.0 um"),   # the default scene: doubled
     (1.0, 0.7, 1.0, "29.9 um"),   # 134 um exit length: capped at a 4.5th of it
