@@ -16,6 +16,7 @@ printed, every rank stopped: solver.mpi_main).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import sys
@@ -148,6 +149,9 @@ def solve_and_write(args, petsc_args: list[str], comm) -> int:
         geometry_params(scene)  # what geometry/ refuses, before the old results go
         check_solver_options(comm, petsc_args)
         out_dir = Path(args.out or scene.output.directory)
+        # the summary's scene says where its results went (--out, not the file's directory)
+        scene = dataclasses.replace(scene, output=dataclasses.replace(scene.output,
+                                                                      directory=str(out_dir)))
         remove_stale(out_dir, comm, "--out" if args.out else "output.directory",
                      restart=restarts_in(scene, out_dir))
     except (SceneError, ValueError) as err:

@@ -55,6 +55,7 @@ def test_writes_summary_with_every_key(two_rank_run):
         assert key in summary["solver"]
     assert summary["scene"]["operation"]["tape_speed"] == 0.0
     assert summary["scene"]["numerics"]["h_land_edge"] == pytest.approx(30e-6)
+    assert summary["scene"]["output"]["directory"] == str(out)  # --out, not the scene's "results"
     assert summary["force_balance_residual"] < 1e-6
     land = summary["lands"][len(summary["lands"]) // 2]
     assert {"index", "y_min_m", "y_max_m", "contact_line_load_N_per_m", "air_line_load_N_per_m",
