@@ -201,19 +201,19 @@ def restarts_in(scene, out_dir: Path) -> bool:
     """Whether the scene is a transient run from the checkpoint that ``out_dir`` holds (its
     history goes on, so neither is an earlier run's result to remove)."""
     from solver.transient_output import CHECKPOINT
-    start = scene.transient.initial_state
-    return (scene.analysis.kind == "transient" and start not in ("rest", "dry")
-            and Path(start).resolve() == (out_dir / CHECKPOINT).resolve())
+    start = scene.transient.checkpoint
+    return (scene.analysis.kind == "transient" and start is not None
+            and start.resolve() == (out_dir / CHECKPOINT).resolve())
 
 
 def check_supported(scene) -> None:
     """Refuse what this release cannot solve yet, rather than return something else."""
     if scene.analysis.kind not in ("steady", "transient"):
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
-    start = scene.transient.initial_state
-    if scene.analysis.kind == "transient" and start not in ("rest", "dry") and not Path(start).is_file():
-        raise ValueError(f"transient.initial_state = {start!r}: not 'rest', 'dry' nor a checkpoint "
-                         "file (the checkpoint.npz a transient run wrote)")
+    start = scene.transient.checkpoint
+    if scene.analysis.kind == "transient" and start is not None and not start.is_file():
+        raise ValueError(f"transient.initial_state = {str(start)!r}: not 'rest', 'dry' nor a "
+                         "checkpoint file (the checkpoint.npz a transient run wrote)")
 
 
 REMAINDER = 3.0  # air / contact above which the report says the traction ratio is a remainder

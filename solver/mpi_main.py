@@ -33,7 +33,7 @@ def on_root(comm, fn: Callable[..., Any], *args) -> Any:
                 pickle.dumps(err)
             except Exception:  # noqa: BLE001
                 error = RuntimeError(f"{type(err).__name__}: {err}")
-    error, result = comm.bcast((error, result if error is None else None), root=0)
+    error, result = comm.bcast((error, result), root=0)
     if error is not None:
         raise error
     return result

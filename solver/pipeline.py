@@ -89,7 +89,7 @@ def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
         elif start_state is not None:
             solver.set_state(start_state)
         else:
-            solver.set_state(*load_checkpoint(Path(settings.initial_state), problem))
+            solver.set_state(*load_checkpoint(settings.checkpoint, problem))
         output.start(solver.t0)
         try:
             info = solver.solve()
@@ -180,7 +180,7 @@ def summary(result: SteadyResult) -> dict:
         "lands": [dataclasses.asdict(land) for land in lands],
         "dry_contact_closed_form": _closed_form(result.scene),
         **({"transient": {**dataclasses.asdict(result.transient),
-                          "speed_fraction": p.c["Vt"].value / max(result.scene.operation.tape_speed, 1e-300),
+                          "speed_fraction": p.speed_fraction,
                           "tension_fraction": p.c["tension_factor"].value}}
            if getattr(result, "transient", None) is not None else {}),
     }

@@ -214,6 +214,11 @@ class TapeProblem:
         self.c["h_floor"].value = floor
 
     @property
+    def speed_fraction(self) -> float:
+        """The tape speed now applied over the scene's (0 for a scene at rest)."""
+        return self.c["Vt"].value / max(self.scene.operation.tape_speed, 1e-300)
+
+    @property
     def belt_wrap_pressure(self) -> float:
         """T / (R Ly) [Pa] at the tension now applied: the scene's, times a transient tension
         schedule's fraction (the scene's own, ``scene.belt_wrap_pressure``, stays the unit of

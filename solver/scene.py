@@ -19,6 +19,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from solver.units import SI_UNIT, UNITS, to_si
 
 
@@ -69,17 +71,12 @@ def parse_schedule(name: str, text: str) -> tuple[tuple[float, float], ...]:
     return tuple(points)
 
 
-def _schedule_at(points: tuple[tuple[float, float], ...], t: float) -> float:
-    """A schedule's fraction at time t [s]: piecewise linear, constant outside its points, 1
-    without any (solver.transient.schedule_value, without numpy)."""
+def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
+    """Piecewise-linear schedule at time t [s]: 1 without points, constant outside them."""
     if not points:
         return 1.0
-    if t <= points[0][0]:
-        return points[0][1]
-    for (t0, f0), (t1, f1) in zip(points, points[1:]):
-        if t <= t1:
-            return f0 + (f1 - f0) * (t - t0) / (t1 - t0)
-    return points[-1][1]
+    times, values = zip(*points)
+    return float(np.interp(t, times, values))
 
 
 def _number_or_text(text: str):
@@ -303,6 +300,11 @@ class Transient(_Params):
         kind="str", doc='"rest" (w = 0, w_t = 0, p = pa), "dry" (the static dry contact at '
                    'speed 0, w_t = 0, p = pa) or the path of a checkpoint .npz'))
 
+    @property
+    def checkpoint(self) -> Path | None:
+        """The checkpoint file ``initial_state`` names (None for "rest" and "dry")."""
+        return None if self.initial_state in ("rest", "dry") else Path(self.initial_state)
+
     def check(self):
         if self.dt_min > self.dt_max:
             raise SceneError(f"transient.dt_min = {self.dt_min:g} s must be <= transient.dt_max "
@@ -463,8 +465,8 @@ class Scene:
         if self.analysis.kind == "transient":
             times = sorted({t for t, _ in tr.speed_points + tr.tension_points}) or times
         for t in times:
-            v = _schedule_at(tr.speed_points, t) * self.operation.tape_speed
-            f_t = _schedule_at(tr.tension_points, t)
+            v = schedule_value(tr.speed_points, t) * self.operation.tape_speed
+            f_t = schedule_value(tr.tension_points, t)
             if v > 0 and rho_a * v**2 >= f_t * tension:
                 scheduled = self.analysis.kind == "transient" and (tr.speed_points or tr.tension_points)
                 when = (f" (at t = {t:g} s of transient.speed_schedule and tension_schedule: "

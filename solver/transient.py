@@ -52,7 +52,7 @@ from solver import compat
 from solver.nonlinear import (NEWTON_DEFAULTS, REUSE_KEEP, SolverError, holding_default_options,
                               lift, reason_name, release_default_options)
 from solver.problem import jacobian_parts
-from solver.scene import Transient
+from solver.scene import Transient, schedule_value
 from solver.sparsity import jacobian_matrix
 
 PREFIX = "transient_"
@@ -119,14 +119,6 @@ class TransientInfo:
     wall_time_s: float
     predicted_starts: int = 0  # Newton solves started from the prediction X0 + dt V0
     reused_jacobians: int = 0  # Newton steps that reused a factorisation (chord steps)
-
-
-def schedule_value(points: tuple[tuple[float, float], ...], t: float) -> float:
-    """Piecewise-linear schedule at time t [s]: 1 without points, constant outside them."""
-    if not points:
-        return 1.0
-    times, values = zip(*points)
-    return float(np.interp(t, times, values))
 
 
 def set_next_step(ts: PETSc.TS, dt: float) -> None:

@@ -109,7 +109,7 @@ class TransientOutput:
         c = self.problem.c
         dt = 0.0 if self.last is None else t - self.last
         self.last = t
-        row = (t, dt, c["Vt"].value / max(self.problem.scene.operation.tape_speed, 1e-300),
+        row = (t, dt, self.problem.speed_fraction,
                c["tension_factor"].value, traction, h_f, h_min, min(solver.rate, 1e300))
         if self.comm.rank == 0:
             with open(self.out_dir / HISTORY, "a") as f:
