@@ -30,18 +30,30 @@ class SteadyResult:
 
 
 def solve_steady(scene: Scene, comm) -> SteadyResult:
-    """Mesh the scene, solve the steady problem and gather the nodal data (raises on failure)."""
+    """Mesh the scene, solve the steady problem and gather the nodal data (raises on failure).
+    Both times are wall clock, the slowest rank's: ``info.wall_time_s`` the whole solve, on the
+    direct path as on the sequenced one (the solvers' set-up, the coarse mesh and its problem,
+    the tangents included), ``wall_time_s`` the mesh and problem as well."""
+    comm.Barrier()
     start = time.perf_counter()
     domain = build_domain(geometry_params(scene), comm)
     problem = TapeProblem(domain, scene)
     _log_mesh(problem)
     problem.initial_guess()
+    comm.Barrier()
+    solve_start = time.perf_counter()
     if sequencing.applies(scene):
         info = sequencing.solve(problem, scene, say=lambda text: _say(comm, text))
     else:
         info = continuation.solve(problem, scene)
+    info = dataclasses.replace(info, wall_time_s=_slowest(comm, solve_start))
     data = metrics.owned_data(problem)
-    return SteadyResult(scene, domain, problem, info, data, time.perf_counter() - start)
+    return SteadyResult(scene, domain, problem, info, data, _slowest(comm, start))
+
+
+def _slowest(comm, start: float) -> float:
+    """Seconds since ``start`` on the slowest rank of ``comm``."""
+    return comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
 
 
 def _log_mesh(problem: TapeProblem) -> None:

@@ -37,9 +37,10 @@ say = print if MPI.COMM_WORLD.rank == 0 else (lambda *a, **k: None)
 def dry(domain, scene, air: bool) -> dict:
     """Dry contact at rest on the w space (air False) or the mixed (w, p) space (air True)."""
     comm = domain.comm
+    comm.Barrier()
     start = time.perf_counter()
     problem = TapeProblem(domain, scene, air=air)
-    build = time.perf_counter() - start
+    build = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     problem.initial_guess()
     problem.set_speed(0.0)
     solver = SteadySolver(problem, rtol=scene.numerics.rtol)
@@ -113,10 +114,12 @@ def main() -> None:
         f"{abs(a['h_min'] - b['h_min']) * 1e9:.1e} nm.")
     say("\n2. Forms compiled once per sweep\n")
     cold, again = compile_cold(args.scene, args.overrides) if comm.rank == 0 else (None, None)
+    comm.Barrier()  # the other ranks wait for rank 0's child process here, not inside the timing
     start = time.perf_counter()
     problem = TapeProblem(domain, scene)
     warm = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
     other = load_scene(args.scene, args.overrides + [f"operation.tension={0.9 * scene.operation.tension!r}"])
+    comm.Barrier()
     start = time.perf_counter()
     problem.retarget(other)
     retarget = comm.allreduce(time.perf_counter() - start, op=MPI.MAX)
