@@ -211,9 +211,17 @@ def check_supported(scene) -> None:
     if scene.analysis.kind not in ("steady", "transient"):
         raise ValueError(f"analysis.kind = {scene.analysis.kind!r}: 'steady' or 'transient'")
     start = scene.transient.checkpoint
-    if scene.analysis.kind == "transient" and start is not None and not start.is_file():
+    if scene.analysis.kind != "transient" or start is None:
+        return
+    if not start.is_file():
         raise ValueError(f"transient.initial_state = {str(start)!r}: not 'rest', 'dry' nor a "
                          "checkpoint file (the checkpoint.npz a transient run wrote)")
+    from solver.transient_output import checkpoint_time
+    t0, end = checkpoint_time(start), scene.transient.final_time
+    if t0 >= end * (1 - 1e-12):
+        raise ValueError(f"transient.final_time = {end:g} s: the checkpoint {str(start)!r} is at "
+                         f"t = {t0:g} s already, nothing is left to integrate; set a later "
+                         "transient.final_time")
 
 
 REMAINDER = 3.0  # air / contact above which the report says the traction ratio is a remainder

@@ -16,7 +16,7 @@ from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import SolveInfo, SolverError, log
 from solver.problem import TapeProblem
-from solver.scene import Scene
+from solver.scene import Scene, schedule_value
 
 
 @dataclass
@@ -119,9 +119,11 @@ def solve_transient(scene: Scene, comm, out_dir: Path) -> TransientResult:
 
 
 def dry_state(problem: TapeProblem, scene: Scene):
-    """The static dry contact at rest (speed 0, ambient pressure) as local values of ``u``."""
+    """The static dry contact at rest (speed 0, ambient pressure) as local values of ``u``,
+    under the tension the transient's schedule applies at t = 0."""
     problem.initial_guess()
     problem.set_speed(0.0)
+    problem.set_tension(schedule_value(scene.transient.tension_points, 0.0))
     continuation.dry(problem, scene.numerics, final=True)
     return problem.u.x.array.copy()
 

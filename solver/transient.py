@@ -34,7 +34,8 @@ Defaults are in ``TS_DEFAULTS``; any of them, and any other TS/SNES/KSP option, 
 the command line under the prefix ``transient_`` (``-transient_ts_monitor``,
 ``-transient_ts_adapt_type none``, ``-transient_ts_rtol 1e-5``). The run stops at a steady state
 (max|U_t| / max|U| of the scaled unknowns below ``transient.steady_tolerance`` [1/s] on
-``STEADY_STEPS`` consecutive steps) or at ``transient.final_time``; a TS that fails raises
+``STEADY_STEPS`` consecutive steps, counted once the speed and tension schedules have reached
+their last point) or at ``transient.final_time``; a TS that fails raises
 :class:`~solver.nonlinear.SolverError` with PETSc's reason, the time reached and what to try.
 """
 from __future__ import annotations
@@ -322,22 +323,37 @@ class TransientSolver:
         return self._guess_f.norm()
 
     def _post_step(self, ts) -> None:
+        """After an accepted step: the step's range, the state published, the observer, and
+        the steady test, which counts only once both schedules have reached their last point
+        (before, a state at rest or on a plateau is steady only until the schedule moves on).
+        PETSc calls it after a failed step too (the last accepted state, the reason < 0):
+        nothing to record then, and the failure must stand."""
+        if ts.getConvergedReason() < 0:
+            return
         self._scale = max(self._scale, self._start_norm)
         t = ts.getTime()
         dt = t - ts.getPrevTime()
         self.dt_range = [min(self.dt_range[0], dt), max(self.dt_range[1], dt)]
         if self._resume_dt is not None:
-            set_next_step(ts, self._resume_dt)
+            set_next_step(ts, min(self._resume_dt, self.settings.dt_max))
             self._resume_dt = None
         x, v = ts.getSolution2()
         self._publish(x, v, t)
         scale = x.norm(PETSc.NormType.NORM_INFINITY)
         self.rate = v.norm(PETSc.NormType.NORM_INFINITY) / max(scale, 1e-300)
-        self._steady_count = self._steady_count + 1 if self.rate < self.settings.steady_tolerance else 0
+        settled = t >= self.schedule_end * (1 - 1e-12)
+        self._steady_count = (self._steady_count + 1
+                              if settled and self.rate < self.settings.steady_tolerance else 0)
         if self.observer is not None:
             self.observer(self, t)
         if self._steady_count >= STEADY_STEPS:
             ts.setConvergedReason(PETSc.TS.ConvergedReason.CONVERGED_USER)
+
+    @property
+    def schedule_end(self) -> float:
+        """The last time point of the speed and tension schedules [s] (0 without any)."""
+        s = self.settings
+        return max((t for t, _ in s.speed_points + s.tension_points), default=0.0)
 
     def _publish(self, x, v, t: float) -> None:
         """Put the accepted state into problem.u (synced), u_t, and the schedules at t."""

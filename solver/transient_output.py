@@ -98,22 +98,26 @@ class TransientOutput:
     def start(self, t0: float) -> None:
         """Open the series and the history (keeping the history rows up to t0 on a restart)."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        on_root(self.comm, _start_history, self.out_dir / HISTORY, t0)
+        self.last = on_root(self.comm, _start_history, self.out_dir / HISTORY, t0)
         self.xdmf = XDMFFile(self.comm, str(self.out_dir / f"{SERIES}.tmp.xdmf"), "w")
         self.xdmf.write_mesh(self.problem.domain.mesh)
-        self.next_output = self.next_checkpoint = t0
+        self.next_output = t0
+        # a restart's start state is its checkpoint (rewriting it there would store the short
+        # first step, RESTART_STEP dt, as the step to go on with)
+        self.next_checkpoint = t0 + self.settings.checkpoint_interval if t0 > 0 else t0
 
     def __call__(self, solver, t: float) -> None:
         """After every accepted step (and at the start): history row, series, checkpoint."""
         traction, h_f, h_min = self.figures()
         c = self.problem.c
+        # on a restart the history already holds the start's row (kept by _start_history)
+        new_row = self.last is None or t > self.last * (1 + 1e-12)
         dt = 0.0 if self.last is None else t - self.last
         self.last = t
         row = (t, dt, self.problem.speed_fraction,
                c["tension_factor"].value, traction, h_f, h_min, min(solver.rate, 1e300))
-        if self.comm.rank == 0:
-            with open(self.out_dir / HISTORY, "a") as f:
-                f.write(",".join(f"{v:.10e}" for v in row) + "\n")
+        if new_row:
+            on_root(self.comm, _append_row, self.out_dir / HISTORY, row)
         if t >= self.next_output * (1 - 1e-12):
             self.write_series(t)
             self.next_output = t + self.settings.output_interval
@@ -138,19 +142,28 @@ class TransientOutput:
         save_checkpoint(self.out_dir / CHECKPOINT, self.problem, solver.u_t, t, solver.ts.getTimeStep())
         self.xdmf.close()
         self.comm.barrier()
-        if self.comm.rank == 0:
-            tmp = self.out_dir / f"{SERIES}.tmp.xdmf"
-            text = tmp.read_text().replace(f"{SERIES}.tmp.h5", f"{SERIES}.h5")
-            os.replace(self.out_dir / f"{SERIES}.tmp.h5", self.out_dir / f"{SERIES}.h5")
-            _atomic_text(self.out_dir / f"{SERIES}.xdmf", text)
-            tmp.unlink()
-        self.comm.barrier()
+        on_root(self.comm, _series_into_place, self.out_dir)
 
 
-def _start_history(path: Path, t0: float) -> None:
+def _series_into_place(out_dir: Path) -> None:
+    """Rename the closed series (SERIES.tmp.xdmf + .h5) to SERIES.xdmf + .h5."""
+    tmp = out_dir / f"{SERIES}.tmp.xdmf"
+    text = tmp.read_text().replace(f"{SERIES}.tmp.h5", f"{SERIES}.h5")
+    os.replace(out_dir / f"{SERIES}.tmp.h5", out_dir / f"{SERIES}.h5")
+    _atomic_text(out_dir / f"{SERIES}.xdmf", text)
+    tmp.unlink()
+
+
+def _append_row(path: Path, row: tuple) -> None:
+    with open(path, "a") as f:
+        f.write(",".join(f"{v:.10e}" for v in row) + "\n")
+
+
+def _start_history(path: Path, t0: float) -> float | None:
     """Write the history's header and, on a restart at t0 > 0 [s], the rows of the earlier run
-    up to t0; a row that a killed run left short or unreadable ends them."""
-    rows = []
+    up to t0 (its checkpoint's row included); a row that a killed run left short or unreadable
+    ends them. Returns the time of the last row kept [s], None where none is."""
+    rows, last = [], None
     if t0 > 0 and path.exists():
         for line in path.read_text().splitlines()[1:]:
             try:
@@ -160,7 +173,9 @@ def _start_history(path: Path, t0: float) -> None:
             if len(values) != len(COLUMNS) or values[0] > t0 * (1 + 1e-12):
                 break
             rows.append(line)
+            last = values[0]
     _atomic_text(path, ",".join(COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
+    return last
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -202,6 +217,11 @@ def save_checkpoint(path: Path, problem, u_t: fem.Function, t: float, dt: float)
     comm.barrier()
 
 
+def checkpoint_time(path: Path) -> float:
+    """The time [s] a checkpoint file holds (ValueError naming transient.initial_state)."""
+    return float(_read_checkpoint(Path(path))["t"])
+
+
 def _read_checkpoint(path: Path) -> dict:
     """The arrays of a checkpoint file (ValueError naming transient.initial_state)."""
     if not path.exists():
@@ -223,9 +243,13 @@ def load_checkpoint(path: Path, problem) -> tuple[np.ndarray, np.ndarray, float,
     index, keys = _dof_keys(problem)
     rows = np.array([lookup.get(tuple(k), -1) for k in keys.tolist()], dtype=np.int64)
     missing = comm.allreduce(int((rows < 0).sum()), op=MPI.SUM)
-    if missing:
-        raise ValueError(f"transient.initial_state = {str(path)!r}: {missing} dofs of this mesh are "
-                         "not in the checkpoint (was it written for another scene or mesh?)")
+    owned = index < problem.W.dofmap.index_map.size_local * problem.W.dofmap.index_map_bs
+    size = comm.allreduce(int(owned.sum()), op=MPI.SUM)
+    if missing or size != len(data["keys"]):
+        raise ValueError(f"transient.initial_state = {str(path)!r}: written for {len(data['keys'])} "
+                         f"dofs, this mesh has {size}"
+                         + (f", {missing} of them not in the checkpoint" if missing else "")
+                         + " (was it written for another scene or mesh?)")
     u, u_t = np.zeros(problem.u.x.array.shape), np.zeros(problem.u.x.array.shape)
     u[index], u_t[index] = data["u"][rows], data["u_t"][rows]
     return u, u_t, float(data["t"]), float(data["dt"])

@@ -240,6 +240,15 @@ def test_cli_transient_writes_series_history_checkpoint_and_restarts(tmp_path):
                  "transient.steady_tolerance=1e-30 1/s"], ranks=1)
     assert short.returncode == 0, short.stderr[-3000:]
     assert "warning: not steady: transient.final_time came first" in short.stdout
+    # a restart whose checkpoint is at final_time or later has nothing to integrate: refused
+    # (it reported CONVERGED_ITERATING with dt inf), before anything is written
+    late = tmp_path / "late"
+    with np.load(tmp_path / "checkpoint.npz") as ck:  # the short run's, at 100 ns
+        t_ck = float(ck["t"])
+    done = run([*args[:-1], str(late), "--set", f"transient.initial_state={tmp_path / 'checkpoint.npz'}",
+                "--set", f"transient.final_time={t_ck!r} s"], ranks=1)
+    assert done.returncode == 2 and "nothing is left to integrate" in done.stderr, done.stderr[-3000:]
+    assert not late.exists() or not any(late.iterdir())
 
 
 def benchmark_transient():
@@ -377,3 +386,84 @@ def test_load_figures_count_the_tension_a_schedule_applies(fraction):
     assert balance.residual < 1e-6
     traction = Figures(problem, (0.5 * (t.wrap_start + t.wrap_end), 0.5 * t.y_max))()[0]
     assert traction == pytest.approx(balance.contact / balance.belt_wrap, rel=0.02)  # in the wrap
+
+
+@pytest.mark.parametrize("key, schedule", [("speed_schedule", "0: 1, 0.4 ms: 1"),
+                                           ("tension_schedule", "0: 1, 0.2 ms: 1, 0.4 ms: 0.9")])
+def test_steady_only_once_the_schedules_have_ended(span, key, schedule):
+    """The span at rest with no load is steady from t = 0 (U_t = 0); with a schedule whose last
+    point is at 0.4 ms the run goes on to it (it stopped after 3 steps: a dry start before a
+    later speed step read as steady and never got there), then stops steady."""
+    scene, problem, _ = span
+    settings = dataclasses.replace(scene.transient, steady_tolerance=1e-3, final_time=2e-3,
+                                   dt_initial=2e-5, dt_min=1e-9, dt_max=5e-5, **{key: schedule})
+    solver = TransientSolver(problem, settings, prefix="sched_")
+    solver.set_state()
+    try:
+        info = solver.solve()
+    finally:
+        solver.destroy()
+    assert solver.schedule_end == pytest.approx(4e-4)
+    assert info.steady and 4e-4 * (1 - 1e-12) <= info.time_s < 1e-3
+
+
+def test_post_step_after_a_failed_step_records_nothing(span):
+    """PETSc calls the post-step hook after a failed step too (reason < 0, the state the last
+    accepted one): no history row, no steady count, and the failure stands."""
+    scene, problem, _ = span
+    calls = []
+    solver = TransientSolver(problem, scene.transient, prefix="failed_",
+                             observer=lambda s, t: calls.append(t))
+    try:
+        solver._steady_count = 2
+        failed = SimpleNamespace(getConvergedReason=lambda: -1,
+                                 setConvergedReason=lambda r: calls.append(("reason", r)))
+        solver._post_step(failed)
+        assert calls == [] and solver._steady_count == 2
+    finally:
+        solver.destroy()
+
+
+def test_a_restart_in_place_keeps_one_history_row_per_time(span, tmp_path):
+    """A restart from the checkpoint in its own directory: the history keeps the rows up to the
+    checkpoint's time, whose row is not written again, and the checkpoint is not rewritten at
+    the start (it held the short first step RESTART_STEP dt as the step to go on with)."""
+    from solver.pipeline import _flying_point
+    from solver.transient_output import CHECKPOINT, COLUMNS, HISTORY, TransientOutput
+    scene, problem, _ = span
+    comm = problem.domain.comm
+    out = Path(comm.bcast(str(tmp_path) if comm.rank == 0 else None, root=0))
+    if comm.rank == 0:
+        rows = "".join(",".join(f"{v:.10e}" for v in (t, 1e-4, 1, 1, 0, 0, 0, 1)) + "\n"
+                       for t in (0.0, 1e-4, 2e-4, 3e-4))
+        (out / HISTORY).write_text(",".join(COLUMNS) + "\n" + rows)
+    comm.barrier()
+    output = TransientOutput(problem, scene.transient, out, _flying_point(problem.domain))
+    output.start(2e-4)
+    try:
+        for t in (2e-4, 2.5e-4):
+            output(SimpleNamespace(rate=0.0), t)
+        assert not (out / CHECKPOINT).exists()
+    finally:
+        output.xdmf.close()
+    comm.barrier()
+    times = np.loadtxt(out / HISTORY, delimiter=",", skiprows=1)[:, 0]
+    assert times == pytest.approx([0.0, 1e-4, 2e-4, 2.5e-4], rel=1e-12, abs=1e-20)
+
+
+def test_a_dry_start_is_under_the_tension_the_schedule_starts_with():
+    """initial_state = 'dry' solves the dry contact at the tension schedule's value at t = 0:
+    under the full tension, a schedule starting at half of it began with a (1 - f) BWP jolt."""
+    from solver.pipeline import dry_state
+    scene = load_scene(None, [*FREE_SPAN, "operation.tension=0.02 N", "operation.tape_speed=0",
+                              "analysis.kind=transient", "transient.initial_state=dry",
+                              "transient.tension_schedule=0: 0.5, 1 ms: 1"])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.u.x.array[:] = dry_state(problem, scene)
+    problem.u.x.scatter_forward()
+    problem.sync()
+    balance = metrics.force_balance(problem, metrics.owned_data(problem))
+    t = problem.domain.tags
+    area = (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
+    assert balance.belt_wrap == pytest.approx(0.5 * scene.belt_wrap_pressure * area, rel=1e-12)
+    assert balance.residual < 1e-6
