@@ -291,10 +291,25 @@ def _rel(full: float, cell: float, floor: float) -> str:
     return f"{100.0 * (full - cell) / abs(cell):+.2g} %" if cell else "-"
 
 
-def comparison_table(rows: list[dict], geometries: list[str], speeds: list[float]) -> str:
+def this_scenes_rows(rows: list[dict], geometries: list[str], domains, speeds: list[float],
+                     overrides: list[str]) -> dict:
+    """{(geometry, domain, speed): the last row on record of that case's scene with these
+    ``overrides``} (a record can hold the same case of another --set; a converged row stands
+    before a later failed one of the same scene)."""
+    wanted = {scene_hash(scene_for(g, d, v, overrides)): (g, d, v)
+              for g in geometries for d in domains for v in speeds}
+    out = {}
+    for r in rows:
+        key = wanted.get(r["scene_hash"])
+        if key is not None and (r["converged"] or not out.get(key, {}).get("converged")):
+            out[key] = r
+    return out
+
+
+def comparison_table(last: dict, geometries: list[str], speeds: list[float]) -> str:
     """Markdown table: per geometry and speed, cell / full width (centre land) / difference of
-    each quantity, the full width's own traction ratio and land count, and the wall times."""
-    last = {(r["geometry"], r["domain"], r["tape_speed_m_s"]): r for r in rows}
+    each quantity, the full width's own traction ratio and land count, and the wall times;
+    ``last`` as from :func:`this_scenes_rows`."""
     head = ["(2LL, 2LG) um", "V m/s"] + [f"{q[0]}: cell / full / diff" for q in QUANTITIES] \
         + ["full: traction ratio (all lands), lands", "wall s: cell / full (rk: ranks)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -368,10 +383,12 @@ def main(argv=None) -> int:
     for g in args.geometries if not args.table_only else []:
         for d in args.domains:
             solve_chain(g, d, args.speeds, args.overrides, comm, done, record)
-    failed = sum(not r["converged"] for r in rows)
-    say("\n" + comparison_table(rows, args.geometries, args.speeds))
+    mine = this_scenes_rows(rows, args.geometries, DOMAINS, args.speeds, args.overrides)
+    failed = sum(not r["converged"] for r in mine.values())
+    say("\n" + comparison_table(mine, args.geometries, args.speeds))
     warn_unread(petsc_args, comm, say)
-    say(f"\ndone: {len(rows)} solves on record ({failed} failed), {time.perf_counter() - begin:.1f} s")
+    say(f"\ndone: {len(rows)} solves on record; of this run's cases {len(mine)} on record, "
+        f"{failed} failed; {time.perf_counter() - begin:.1f} s")
     return 0
 
 

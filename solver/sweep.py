@@ -340,6 +340,10 @@ class SweepRun:
     skipped: int
 
 
+class SweepError(RuntimeError):
+    """An error while a sweep solves or writes (not bad input): the run aborts."""
+
+
 def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1,
           retry_failed: bool = False, name: str = TABLE_NAME, title: str = "sweep",
           say: Callable = print, decorate: Callable | None = None,
@@ -349,7 +353,8 @@ def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1
     rounds, write the table on rank 0 after each round and at the end. ``say`` prints (rank 0).
     ``decorate(rows) -> rows`` (e.g. the Rice & Gans columns) is applied before every write and
     ``extra_meta`` joins the table's metadata. Raises ValueError when the table there belongs to
-    another scene, OutputDirError (a ValueError) when ``out_dir`` cannot be written."""
+    another scene, OutputDirError (a ValueError) when ``out_dir`` cannot be written (before
+    any solve, on every rank: bad input), SweepError for a ValueError while solving or writing."""
     from mpi4py import MPI
     world, start = MPI.COMM_WORLD, time.perf_counter()
     make_writable(out_dir, world, "--out (or the scene's output.directory)")
@@ -374,9 +379,15 @@ def drive(sweep: Sweep, cases: list[Case], out_dir: Path, *, group_size: int = 1
         write_table(rows, out_dir, meta, name)
         return rows
 
-    rows = _run_rounds(sweep, cases, done, rows, write, group_size, run_id, start, say)
-    if world.rank == 0:
-        rows = write(rows)
+    try:
+        rows = _run_rounds(sweep, cases, done, rows, write, group_size, run_id, start, say)
+        if world.rank == 0:
+            rows = write(rows)
+    except ValueError as err:
+        # raised on some ranks only (one group's solve, rank 0's write): not the bad input the
+        # callers' exit 2 is for, where those ranks would return while the others wait in a
+        # collective; mpi_main.run aborts every rank on this one
+        raise SweepError(f"{title} stopped by {type(err).__name__}: {err}") from err
     mine = [r for r in rows if row_key(r) in keys]
     failed = world.bcast(sum(not r["converged"] for r in mine) if world.rank == 0 else None, root=0)
     return SweepRun(sort_rows(mine) if world.rank == 0 else [], failed, len(done))

@@ -65,7 +65,8 @@ def test_the_script_solves_both_and_prints_the_table(record):
     assert cell["traction_share"] == pytest.approx(cell["traction_ratio"], rel=1e-9)
     # for the cell the line maximum of the overpressure is the land's (grooves ambient)
     assert cell["overpressure_over_bwp"] == pytest.approx(cell["overpressure_over_bwp_line_max"], rel=1e-12)
-    assert "| (50, 450) | 0.5 |" in proc.stdout and "done: 2 solves on record (0 failed)" in proc.stdout
+    assert "| (50, 450) | 0.5 |" in proc.stdout
+    assert "done: 2 solves on record; of this run's cases 2 on record, 0 failed" in proc.stdout
 
 
 @pytest.mark.parametrize("name", sorted(TOLERANCE))
@@ -81,6 +82,18 @@ def test_rerun_skips_the_solves_on_record(record):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert "2 converged solves on record" in proc.stdout and "| (50, 450) | 0.5 |" in proc.stdout
     assert len(json.loads((out / "cell_vs_full_width.json").read_text())["rows"]) == 2
+
+
+def test_the_table_shows_only_the_rows_of_this_runs_scene(record):
+    """The record holds the SMALL scene's rows; a --table-only run with another --set has none
+    of its own: its table must not show the other scene's figures (it did: rows were taken by
+    geometry, domain and speed alone)."""
+    out, _, _ = record
+    proc = run(["--geometries", "50_450", "--speeds", "0.5", *SMALL, "--set", "numerics.h_land=60 um",
+                "--table-only", "--out", str(out)], ranks=1)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "| (50, 450) | 0.5 |" not in proc.stdout
+    assert "of this run's cases 0 on record, 0 failed" in proc.stdout
 
 
 @pytest.mark.parametrize("args, message", [

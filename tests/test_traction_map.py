@@ -237,3 +237,25 @@ def test_findings_check_of_the_map():
     assert "traction falls with speed: NO in 1 of 3 steps" in lines  # the failed case is left out
     assert "lose traction first: NO: first lost (ratio < 0.05) at 1 m/s by (50, 50) um" in lines
     assert "2LL = 50 um keeps traction at all speeds: NO (smallest ratio 0.010)" in lines
+
+
+def test_a_value_error_while_solving_aborts_instead_of_exit_2(tmp_path, monkeypatch):
+    """A ValueError raised inside a group's solve (math.sqrt(-1), numpy 2's LinAlgError) or rank 0's write
+    is not bad input: the scripts' exit 2 for it returned on the ranks that raised it while the
+    others waited in the round's gather for ever. drive raises it as a SweepError (a
+    RuntimeError), which mpi_main.run aborts every rank on; bad input keeps its ValueError."""
+    from solver import sweep as sw
+    cases = [sw.Case(300e-6, 600e-6, 0.5, 1.0)]
+    scene = str(ROOT / "runs" / "ch5_traction_map.toml")
+    sweep = sw.load_sweep(scene, [], cases, 1, 1)
+
+    def broken(*args, **kwargs):
+        raise ValueError("math domain error")
+    monkeypatch.setattr(sw, "solve_group", broken)
+    with pytest.raises(sw.SweepError, match="ValueError: math domain error"):
+        sw.drive(sweep, cases, tmp_path, say=lambda *a, **k: None)
+    other = sw.load_sweep(scene, ["tape.thickness=8 um"], cases, 1, 1)
+    (tmp_path / "traction_map.json").write_text(json.dumps({"scene_id": "another", "rows": []}))
+    with pytest.raises(ValueError, match="another scene") as err:
+        sw.drive(other, cases, tmp_path, say=lambda *a, **k: None)
+    assert not isinstance(err.value, sw.SweepError)
