@@ -54,21 +54,44 @@ def test_errors_relative_per_figure_and_land_loads_against_the_largest():
 
 
 def test_reference_uncertainty_counts_against_the_budget():
-    """Where the finest level stands for the limit, its change from the level before is its
-    uncertainty and is added to every setting's error; an extrapolated figure adds none."""
+    """Where the finest level stands for the limit, the largest change of the coarser levels
+    from it is its uncertainty (changes that grow: the last one alone understated it), added to
+    every setting's error; an extrapolated figure adds a quarter of its correction (GCI 1.25)."""
     ref = {"traction_ratio": 0.35, "flying_height_m": 2.6e-6, "air_overpressure_over_bwp_centre": 1.09,
            "lands": [1.0, 2.0, 4.0],
            "how": {"traction_ratio": "finest level (order -1.84: not asymptotic)",
                    "flying_height_m": "Richardson, order 1.50",
                    "air_overpressure_over_bwp_centre": "finest level (order nan: not asymptotic)"}}
+    first = _summary(0.3514, [1.0, 2.0, 4.04])   # changes 0.4 % and 0.2 %: not shrinking
     second = _summary(0.3507, [1.0, 2.0, 4.02])
-    second["flying_height_m"] = 2.61e-6
-    ref["uncertainty"] = wp.uncertainty(second, ref)
-    assert ref["uncertainty"]["traction_ratio"] == pytest.approx(0.002)
-    assert ref["uncertainty"]["flying_height_m"] == 0.0
-    assert ref["uncertainty"]["land_contact_force"] == pytest.approx(0.005)
-    err = wp.errors(_summary(0.3532, [1.0, 2.0, 4.0]), ref)   # traction 0.91 % off
-    assert err["max"] < wp.BUDGET < wp.bound(err, ref) == pytest.approx(0.00914 + 0.002, rel=1e-3)
+    finest = _summary(0.35, [1.0, 2.0, 4.0])
+    for level, h in ((first, 2.66e-6), (second, 2.63e-6), (finest, 2.62e-6)):
+        level["flying_height_m"] = h
+    ref["uncertainty"] = wp.uncertainty([first, second, finest], ref)
+    assert ref["uncertainty"]["traction_ratio"] == pytest.approx(0.004)
+    assert ref["uncertainty"]["flying_height_m"] == pytest.approx(0.25 * 0.02e-6 / 2.6e-6)
+    assert ref["uncertainty"]["land_contact_force"] == pytest.approx(0.01)
+    err = wp.errors(_summary(0.3525, [1.0, 2.0, 4.0]), ref)   # traction 0.71 % off
+    assert err["max"] < wp.BUDGET < wp.bound(err, ref)
+    assert wp.bound(err, ref) == pytest.approx(0.0025 / 0.35 + 0.004, rel=1e-9)
+
+
+def test_a_figure_that_cannot_be_compared_fails_the_budget():
+    """Another land count gives a nan land error: it must not pass as within the budget."""
+    ref = {"traction_ratio": 0.35, "flying_height_m": 2.6e-6, "air_overpressure_over_bwp_centre": 1.09,
+           "lands": [1.0, 2.0, 4.0], "uncertainty": {}}
+    err = wp.errors(_summary(0.35, [1.0, 2.0]), ref)
+    assert math.isnan(err["land_contact_force"]) and err["max"] == math.inf
+    assert wp.bound(err, ref) == math.inf
+
+
+def test_a_stored_run_of_another_request_is_not_reused(tmp_path):
+    """Rerunning into a DIR goes on only with the same scene, ranks, --set and PETSc options."""
+    request = {"scene": None, "ranks": 2, "overrides": ["numerics.growth=1.3"], "petsc": []}
+    wp.check_same_request(tmp_path / "wp.json", "default", {"request": dict(request)}, request)
+    for stored in ({"request": {**request, "overrides": []}}, {}):
+        with pytest.raises(SystemExit, match="of another request"):
+            wp.check_same_request(tmp_path / "wp.json", "default", stored, request)
 
 
 def test_every_setting_has_a_unique_name_and_valid_overrides():

@@ -28,7 +28,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -50,6 +52,9 @@ REPEATS = ("default, again", "default, once more")
 GROWTHS = (1.2, 1.3, 1.5)  # the gradings swept, the scene's own left out
 BUDGET = 0.01  # the accuracy the defaults must keep on every summary figure
 EXTRAPOLATED = "Richardson"  # how a reference figure that was extrapolated is described
+# settings that change the model, not its discretisation: measured (a skip's cost, README
+# Skips), never picked as the default
+MODEL_CHANGES = ("no tape inertia",)
 
 
 def mesh(factor: float, base: dict) -> list[str]:
@@ -107,18 +112,35 @@ def run_one(scene, ranks, overrides, petsc, timeout) -> dict:
             args += ["--set", item]
         args += petsc
         start = time.perf_counter()
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ), start_new_session=True)
         try:
-            proc = subprocess.run(args, capture_output=True, text=True, env=dict(os.environ),
-                                  timeout=timeout)
+            stdout, stderr = proc.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
+            _stop(proc)  # mpirun and its ranks: a killed mpirun alone leaves them running
             return {"converged": False, "message": f"timeout after {timeout} s"}
         wall = time.perf_counter() - start
+        proc = subprocess.CompletedProcess(args, proc.returncode, stdout, stderr)
         path = Path(out) / "summary.json"
         if proc.returncode != 0 or not path.exists():
             return {"converged": False, "message": f"exit {proc.returncode}: {_reason(proc)}"}
         s = json.loads(path.read_text())
     s["process_wall_s"] = wall
     return s
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Terminate the process group of ``proc`` (its own session), then kill what is left."""
+    for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.communicate(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def _reason(proc) -> str:
@@ -151,25 +173,37 @@ def reference(results: dict) -> dict:
         ref[key] = value
         ref["how"][key] = (f"{EXTRAPOLATED}, order {order:.2f}" if 0.5 <= order <= 8
                            else f"finest level (order {order:.2f}: not asymptotic)")
-    ref["uncertainty"] = uncertainty(levels[-2], ref)
+    ref["uncertainty"] = uncertainty(levels, ref)
     return ref
 
 
-def uncertainty(second: dict, ref: dict) -> dict:
-    """The reference's own error, per figure: 0 where it is extrapolated, else (the finest
-    level standing for the limit) its change from the level before, relative, the usual
-    estimate of a finest level's error when the levels are not in the asymptotic range. A
-    setting counts as within BUDGET when its error plus this is (``bound``)."""
-    change = errors(second, ref)
-    out = {key: 0.0 if ref["how"][key].startswith(EXTRAPOLATED) else change[key]
-           for key in FIGURES}
-    out["land_contact_force"] = change["land_contact_force"]
+GCI_MARGIN = 0.25  # the grid convergence index's safety factor 1.25, less the correction itself
+
+
+def uncertainty(levels: list[dict], ref: dict) -> dict:
+    """The reference's own error, per figure, relative. Where it is extrapolated, a quarter of
+    its correction |f_ext - f_finest| (Roache's GCI with safety factor 1.25 bounds the finest
+    level's error by 1.25 times the correction). Where the finest level stands for the limit
+    (the levels not in the asymptotic range), the largest change of the coarser levels from
+    it: with changes that do not shrink, the last change alone understates the finest level's
+    error. The land forces (always the finest level's) likewise. A setting counts as within
+    BUDGET when its error plus this is (``bound``)."""
+    changes = [errors(level, ref) for level in levels[:-1]]
+    out = {}
+    for key in FIGURES:
+        if ref["how"][key].startswith(EXTRAPOLATED):
+            out[key] = GCI_MARGIN * abs(ref[key] - levels[-1][key]) / abs(ref[key])
+        else:
+            out[key] = max(c[key] for c in changes)
+    out["land_contact_force"] = max(c["land_contact_force"] for c in changes)
     return out
 
 
 def bound(errs: dict, ref: dict) -> float:
-    """The largest of error + reference uncertainty over the figures (``uncertainty``)."""
-    return max(errs[k] + ref["uncertainty"].get(k, 0.0) for k in (*FIGURES, "land_contact_force"))
+    """The largest of error + reference uncertainty over the figures (``uncertainty``); inf
+    where a figure could not be compared (nan)."""
+    total = (errs[k] + ref["uncertainty"].get(k, 0.0) for k in (*FIGURES, "land_contact_force"))
+    return max(v if not math.isnan(v) else math.inf for v in total)
 
 
 def _land_forces(s: dict) -> list[float]:
@@ -182,7 +216,8 @@ def errors(s: dict, ref: dict) -> dict:
     scale = max(abs(v) for v in fr)
     out["land_contact_force"] = (max(abs(a - b) for a, b in zip(f, fr)) / scale
                                  if len(f) == len(fr) else float("nan"))
-    out["max"] = max(out.values())
+    # a figure that cannot be compared (another land count: nan) is no error of 0
+    out["max"] = max(v if not math.isnan(v) else math.inf for v in out.values())
     return out
 
 
@@ -273,7 +308,7 @@ def print_table(table: list[dict], ref: dict) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in table:
         if not r["converged"]:
-            print(f"| {r['setting']} | failed: {r['message'][:160]} ||||||||||||")
+            print(f"| {r['setting']} | failed: {r['message'][:160]} |{'|' * 12}")
             continue
         print(f"| {r['setting']} | {r['dofs_w']} + {r['dofs_p']} | {r['newton']} | {r['linear']} "
               f"| {r['solve_s']:.1f} | {r['job_s']:.1f} | {r['peak_MB']:.0f} | {r['traction_ratio']:.5f} "
@@ -285,11 +320,11 @@ def print_table(table: list[dict], ref: dict) -> None:
                                       f"{unc[k]:.2%})" for k in FIGURES)
           + f"; land contact forces: finest level (uncertainty {unc['land_contact_force']:.2%}).")
     ok = [r for r in table if r["converged"] and r["bound"] <= BUDGET
-          and not r["setting"].startswith("ref") and r["setting"] not in REPEATS]
+          and not r["setting"].startswith("ref") and r["setting"] not in (*REPEATS, *MODEL_CHANGES)]
     if ok:
         best = min(ok, key=lambda r: r["job_s"])
         print(f"Cheapest setting within {BUDGET:.0%} on every figure, the reference's uncertainty "
-              f"added: {best['setting']} (job {best['job_s']:.1f} s, max error {best['err_max']:.2%}, "
+              f"added (model changes, {', '.join(MODEL_CHANGES)}, left out): {best['setting']} (job {best['job_s']:.1f} s, max error {best['err_max']:.2%}, "
               f"with the uncertainty {best['bound']:.2%}).")
         print(noise_note(best, table))
     else:
@@ -307,6 +342,16 @@ def noise_note(best: dict, table: list[dict]) -> str:
         return (f"Within the noise of the default's own job times ({spread}): no setting within "
                 f"the budget is shown to be cheaper; only alternating runs side by side can tell.")
     return f"Quicker than every run of the default by more than their spread ({spread})."
+
+
+def check_same_request(store: Path, name: str, stored: dict, request: dict) -> None:
+    """Refuse to reuse the stored run of setting ``name`` unless it was run for the same scene
+    file, rank count, overrides and PETSc options (a sweep rerun into its DIR goes on; one with
+    another scene or --set must not mix its settings with the other sweep's)."""
+    if stored.get("request") != request:
+        sys.exit(f"work_precision: {store} holds setting '{name}' of another request "
+                 f"({stored.get('request', 'not recorded: an older sweep')}, this one {request}): "
+                 f"use another --out, or --report to print that sweep")
 
 
 def main() -> None:
@@ -334,10 +379,16 @@ def main() -> None:
     for name, overrides, petsc in plan:
         wanted = (args.only is None or name in args.only or name in dict(REFERENCE)
                   or name in REPEATS)
-        if name in results or not wanted or args.report:
+        if not wanted or args.report:
+            continue
+        request = {"scene": args.scene, "ranks": args.ranks,
+                   "overrides": args.overrides + overrides, "petsc": petsc}
+        if name in results:
+            check_same_request(store, name, results[name], request)
             continue
         print(f"[work_precision] {name} ...", file=sys.stderr, flush=True)
-        results[name] = run_one(args.scene, args.ranks, args.overrides + overrides, petsc, args.timeout)
+        results[name] = {**run_one(args.scene, args.ranks, request["overrides"], petsc, args.timeout),
+                         "request": request}
         store.write_text(json.dumps(results, indent=1))
     names = [n for n, _, _ in plan if n in results]
     note = ""
