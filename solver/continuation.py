@@ -179,13 +179,17 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     done, though undone).
     ``final`` False: the state at full speed is a starting point too (solved to STEP_RTOL);
     ``at`` is added to the message of a stall (under which other settings the path ran).
-    A path that gives up below FIRST_SPEED goes on once from there without the stall test."""
+    A path that gives up below FIRST_SPEED goes on once from there without the stall test.
+    A step accepted on a plateau (nonlinear.PLATEAU) is provisional: if the try after it
+    fails, the path goes back to the state before it and retries that step shorter, as a
+    failed one (the foil bearing's R 15 mm, 0.7 N, 4 m/s: a jump 0.033 -> 0.31 of the speed
+    accepted on a plateau, from which every step stalled down to 0.313)."""
     rejected = [] if rejected is None else rejected
     speed = scene.operation.tape_speed + scene.roller_speed
     state = compat.petsc_vec(problem.u).copy()
     done = start
     ratio, target = _first_try(done)
-    steps, tangent, stall = [], None, True
+    steps, tangent, stall, before = [], None, True, None
     while True:
         problem.set_speed(target)
         try:
@@ -193,6 +197,16 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                                f"steady solve at {target:.4g} of the scene's speed",
                                rtol=None if target >= 1.0 and final else STEP_RTOL, stall=stall))
         except SolverError as err:
+            if before is not None:  # back before the plateau's step, which counts as failed
+                done, target, earlier, before = before
+                rejected.append(steps.pop())
+                earlier.copy(state)
+                earlier.destroy()
+                _restore(problem, state)
+                _destroy(tangent)
+                tangent = solver.tangent(problem.set_speed, done) if done > 0.0 else None
+                log.info("  the step to %.4g of the speed, accepted on a plateau, undone too: "
+                         "on from %.4g", target, done)
             if done == 0.0:
                 target /= 4
             else:  # the ratio tried, which is less than ``ratio`` where the target was capped at 1
@@ -218,6 +232,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                     f"with 25 um), a finer mesh at the land edges (numerics.h_land_edge) and the "
                     f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
             continue
+        if before is not None:
+            before[2].destroy()
+        before = ((done, target, state.copy(), None)
+                  if steps[-1].reason_name == "CONVERGED_ON_PLATEAU" else None)
         compat.petsc_vec(problem.u).copy(state)
         done = target
         if done >= 1.0:
@@ -227,6 +245,8 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         ratio = min(ratio**1.5, MAX_RATIO)
         target = min(1.0, done * ratio)
     _destroy(tangent)
+    if before is not None:
+        before[2].destroy()
     problem.sync()
     return steps
 

@@ -199,3 +199,44 @@ def test_a_prediction_that_converges_below_vacuum_is_not_tried_again_from_the_st
         assert solver.tries == ["0.0625", "1", "1"]  # the second 1 from the state alone
         assert predictions == [False, True]
     assert len(rejected) == 1 and len(steps) == len(solver.tries) - 1
+
+
+class _Scripted(_Path):
+    """The stand-in whose tries at a target converge, stall or plateau as ``script`` says: a
+    list of (target, outcome) consumed in order where the target matches, else converge."""
+
+    def __init__(self, problem, script):
+        super().__init__(problem)
+        self.script = list(script)
+
+    def solve(self, what, **_):
+        from solver.nonlinear import SolveInfo, SolverError
+        target = what.split(" at ")[1].split(" of ")[0]
+        self.tries.append(target)
+        outcome = self.script.pop(0)[1] if self.script and self.script[0][0] == target else "ok"
+        if outcome == "stall":
+            raise SolverError("stalled (test)", "stalled (test)")
+        return SolveInfo(True, 4, "CONVERGED_ON_PLATEAU" if outcome == "plateau"
+                         else "CONVERGED_FNORM_RELATIVE", 3, 3, 0.0)
+
+
+@pytest.mark.parametrize("after", ["stall", "ok"])
+def test_a_failure_after_a_plateau_step_undoes_that_step_too(after):
+    """A step accepted on a plateau is provisional: when the try after it fails, the path goes
+    back to the state before it and retries that step at the square root of its ratio (the
+    foil bearing's R 15 mm triple: from a jump 0.033 -> 0.31 accepted on a plateau every step
+    stalled, down to 0.313). Where the try after it converges, the plateau state stands."""
+    scene = load_scene(None, COARSE)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.initial_guess()
+    script = [("1", "stall"), ("0.25", "plateau"), ("1", after)]
+    solver, rejected = _Scripted(problem, script), []
+    solver.tangent = lambda *_: None  # no prediction: one try per target
+    steps = continuation._speed(problem, solver, scene, rejected=rejected)
+    if after == "stall":  # back to 1/16, then 1/16 * sqrt(4) = 1/8; before, 0.25 * sqrt(4) = 0.5
+        assert solver.tries[:5] == ["0.0625", "1", "0.25", "1", "0.125"]
+        assert len(rejected) == 3  # the two stalls and the plateau step undone
+    else:
+        assert solver.tries == ["0.0625", "1", "0.25", "1"]
+        assert len(steps) == 3 and len(rejected) == 1
+    assert solver.tries[-1] == "1"
