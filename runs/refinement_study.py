@@ -115,7 +115,7 @@ def error_estimate(rows, converged, key, ratio) -> str:
                 f"{default:.6g} (error estimate {abs(default - extrapolated) / abs(extrapolated):.2%})")
     spread = max(values) - min(values)
     return (f"not in the asymptotic range (order {order:.2f}): finest three {', '.join(f'{v:.6g}' for v in values)}, "
-            f"default mesh {default:.6g}, spread {spread / abs(values[-1]):.2%} of the finest (error bound)")
+            f"default mesh {default:.6g}, spread {spread / abs(values[-1]):.2%} of the finest (no asymptotic error estimate)")
 
 
 def row(factor, f, t) -> str:

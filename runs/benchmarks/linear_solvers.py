@@ -33,8 +33,9 @@ BLOCKS = ("-{0}fieldsplit_w_ksp_type preonly -{0}fieldsplit_w_pc_type lu "
           + MUMPS.replace("{0}", "{0}fieldsplit_w_") + " -{0}fieldsplit_p_pc_type lu "
           + MUMPS.replace("{0}", "{0}fieldsplit_p_"))
 # name -> (options with {0} for the prefix, split into the w and p fields)
+DEFAULT = "MUMPS LU (the default's inner solve)"
 SOLVERS = {
-    "MUMPS LU (the default's inner solve)": (LU, False),
+    DEFAULT: (LU, False),
     "MUMPS LU, MUMPS's own scaling (ICNTL(8) = 7, the default until 73d049d)": (
         LU.replace("icntl_8 0", "icntl_8 77"), False),
     "MUMPS LU, PORD ordering": (LU + " -{0}mat_mumps_icntl_7 4", False),
@@ -204,8 +205,9 @@ def _report(results, scene):
         print(f"{res['ranks']} rank(s): nonlinear solve {res['nonlinear_solve_s']:.1f} s, "
               f"dropping the Dirichlet rows {res['reduce_s']:.3f} s")
     head = " | ".join(f"{r['ranks']} rank(s): first s, again s, its" for r in results)
-    print(f"\n| solver | {head} | residual | error | converged | MUMPS ordering used "
-          f"(INFOG(7)), flops (RINFOG(3)) |")
+    last_ranks = results[-1]["ranks"]
+    print(f"\n| solver | {head} | residual ({last_ranks} rank(s)) | error ({last_ranks}) | "
+          f"converged ({last_ranks}) | MUMPS ordering used (INFOG(7)), flops (RINFOG(3)) |")
     print("|---|" + "---|" * (len(results) + 4))
     for i, row in enumerate(first["rows"]):
         cells = [results[k]["rows"][i] for k in range(len(results))]
@@ -214,8 +216,9 @@ def _report(results, scene):
         print(f"| {row['solver']} | {times} | {last['residual']:.1e} | {last['error']:.1e} | "
               f"{'yes' if last['reason'] > 0 else 'no (' + str(last['reason']) + ')'} | "
               f"{last.get('mumps', '-')} |")
-    if len(results) > 1:
-        a, b = results[0]["rows"][0], results[-1]["rows"][0]
+    default = next((i for i, r in enumerate(first["rows"]) if r["solver"] == DEFAULT), None)
+    if len(results) > 1 and default is not None:
+        a, b = results[0]["rows"][default], results[-1]["rows"][default]
         print(f"\nMUMPS LU numeric factorisation + solve, {results[0]['ranks']} -> "
               f"{results[-1]['ranks']} ranks: {a['again_s']:.2f} -> {b['again_s']:.2f} s "
               f"(speed-up {a['again_s'] / b['again_s']:.2f})")

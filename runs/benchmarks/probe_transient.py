@@ -5,7 +5,8 @@
 
 Each line gives t, the step, the rate max|du/dt|/max|u|, the largest |w_t| [um/s] and |p_t|
 [BWP/s] with the point (x, y) [mm] where each sits, the step's Newton iterations and the TS's
-rejected steps and Newton failures so far. Recorded output: runs/recorded/benchmark_transient.txt.
+rejected steps and Newton failures so far. Recorded output: runs/recorded/benchmark_transient.txt
+(its commands with a "$ ... probe_transient.py" line; the probe's lines quoted as "#  t ...").
 """
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ per sweep (the other skips are settings of work_precision.py; docs/performance.m
    Newton iterations, wall time and the change in traction ratio and clearance.
 2. Forms: building the TapeProblem (form compilation + sparsity) with an empty JIT cache, with
    a warm cache, and TapeProblem.retarget (what a sweep does between cases).
-Recorded output (a small scene): runs/recorded/skips_small_scene.txt.
+Recorded output: runs/recorded/skips_default.txt (the default scene) and skips_small_scene.txt (a
+small scene, recorded before the warm-cache row was added).
 """
 from __future__ import annotations
 

@@ -160,7 +160,7 @@ def run_case(case: Case, comm) -> dict:
     from solver.pipeline import solve_steady, summary
     from solver.scene import SceneError, load_scene
     row = dict(group=case.group, case=case.label, overrides="; ".join(case.overrides),
-               scene="default full width" if case.scene is None else "single land",
+               scene="default full width" if case.scene is None else Path(case.scene).stem,
                converged=False, snes_reason="", newton_iterations="", reused_jacobians="",
                continuation_steps="",
                wall_time_s="", force_balance_residual="", traction_ratio="", flying_height_nm="",
@@ -178,7 +178,7 @@ def run_case(case: Case, comm) -> dict:
     row.update(converged=True, snes_reason=f"{s['snes_reason']} {s['snes_reason_name']}",
                newton_iterations=s["newton_iterations"], reused_jacobians=s["reused_jacobians"],
                continuation_steps=s["continuation_steps"],
-               wall_time_s=round(s["wall_time_s"], 1),
+               wall_time_s=round(time.perf_counter() - start, 1),  # as a failed row's
                force_balance_residual=f"{figures['force_balance_residual']:.2e}",
                traction_ratio=f"{figures['traction_ratio']:.5f}",
                flying_height_nm=f"{1e9 * figures['flying_height_m']:.1f}",
