@@ -123,8 +123,13 @@ class Sweep:
         for text in overrides:
             dotted = text.split("=", 1)[0].strip()
             if tuple(dotted.split(".", 1)) in SWEPT:
-                raise SceneError(f"--set {text!r}: {dotted} is swept; give the grid instead "
-                                 "(--land-widths, --groove-widths, --tensions, --speeds)")
+                raise SceneError(f"--set {text!r}: {dotted} is swept or set by the sweep (the "
+                                 "roller turns at the tape speed); give the script's grid "
+                                 "options instead (--help lists them)")
+        if "roller_speed" in data.get("operation", {}):
+            raise SceneError(f"operation.roller_speed = {data['operation']['roller_speed']!r} in the "
+                             "scene file: a sweep runs the roller at each case's tape speed "
+                             "(no slip); remove it from the file")
         self.data, self.overrides = copy.deepcopy(data), list(overrides)
         self.base = build_scene(self.data, self.overrides)
         self.scene_id = scene_id(self.base)
@@ -251,10 +256,17 @@ def read_table(out_dir: Path, name: str = TABLE_NAME) -> dict | None:
     if not path.exists():
         return None
     try:
-        return json.loads(path.read_text())
+        table = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, ValueError) as err:
         raise ValueError(f"{path} is not a sweep table ({type(err).__name__}: {err}): remove it "
                          "or use another --out") from None
+    needed = ("scene_id", *INPUTS, "converged")
+    rows = table.get("rows") if isinstance(table, dict) else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) and all(k in r for k in needed)
+                                             for r in rows):
+        raise ValueError(f"{path} is not a sweep table (a JSON object whose 'rows' each hold "
+                         f"{', '.join(needed)}): remove it or use another --out")
+    return table
 
 
 def sort_rows(rows: list[dict]) -> list[dict]:

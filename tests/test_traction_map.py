@@ -259,3 +259,26 @@ def test_a_value_error_while_solving_aborts_instead_of_exit_2(tmp_path, monkeypa
     with pytest.raises(ValueError, match="another scene") as err:
         sw.drive(other, cases, tmp_path, say=lambda *a, **k: None)
     assert not isinstance(err.value, sw.SweepError)
+
+
+@pytest.mark.parametrize("text", ['[1, 2]', '{"rows": [{"scene_id": "x"}]}', '{"scene_id": "x"}'])
+def test_a_table_of_another_shape_is_refused_as_input(tmp_path, text):
+    """Valid JSON that is no sweep table (a list, rows without their keys) is bad input (exit
+    2), not an AttributeError or KeyError in the middle of the run (exit 4)."""
+    from solver import sweep as sw
+    (tmp_path / "traction_map.json").write_text(text)
+    with pytest.raises(ValueError, match="is not a sweep table"):
+        sw.read_table(tmp_path)
+
+
+def test_a_scene_file_with_its_own_roller_speed_is_refused(tmp_path):
+    """A sweep runs the roller at each case's tape speed: a scene file's roller_speed (a slip
+    setting) was overwritten without a word, and left out of the table's scene id."""
+    from solver import sweep as sw
+    from solver.scene import SceneError
+    text = (ROOT / "runs" / "ch5_traction_map.toml").read_text()
+    scene = tmp_path / "slip.toml"
+    scene.write_text(text.replace("[operation]", "[operation]\nroller_speed = \"3 m/s\"", 1))
+    assert "roller_speed = " in scene.read_text()
+    with pytest.raises(SceneError, match="operation.roller_speed"):
+        sw.load_sweep(str(scene), [], [sw.Case(300e-6, 600e-6, 0.5, 1.0)], 1, 1)
