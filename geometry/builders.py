@@ -46,9 +46,15 @@ def x_pieces(p):
     at ``growth_x`` (default ``growth``)."""
     g, hl = (p.growth if p.growth_x is None else p.growth_x), p.h_wrap_line
     he = hl if p.h_wrap_exit is None else p.h_wrap_exit
-    return [graded_nodes(0.0, p.wrap_start, p.h_free, hl, p.h_free, g),
-            graded_nodes(p.wrap_start, p.wrap_end, hl, he, p.h_wrap, g),
-            graded_nodes(p.wrap_end, p.length, he, p.h_free, p.h_free, g)]
+    wrap = graded_nodes(p.wrap_start, p.wrap_end, hl, he, p.h_wrap, g)
+    # a wrap only a few cells long ends finer than asked at its coarser line (graded_nodes
+    # blends its surplus towards the finer end): the free piece beside it then meets that
+    # cell, so that the ratio across the line stays within g (elsewhere nothing changes)
+    first, last = wrap[1] - wrap[0], wrap[-1] - wrap[-2]
+    h_in = first if hl > g * first * (1 + 1e-9) else hl
+    h_out = last if he > g * last * (1 + 1e-9) else he
+    return [graded_nodes(0.0, p.wrap_start, p.h_free, h_in, p.h_free, g), wrap,
+            graded_nodes(p.wrap_end, p.length, h_out, p.h_free, p.h_free, g)]
 
 
 def strip_layout(p):

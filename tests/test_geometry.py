@@ -325,3 +325,27 @@ def test_a_long_run_of_capped_cells_does_not_overflow():
                           wrap_start=length / 4, wrap_end=3 * length / 4, grooved=False,
                           growth=1.5, h_land=7e-6, h_land_edge=5e-6)
     assert mesh_counts(p)[1] > 1750
+
+
+@pytest.mark.parametrize("wrap, exit_size", [(105 * UM, None), (105 * UM, 6.25 * UM),
+                                             (105 * UM, 5 * UM), (150 * UM, 6.25 * UM),
+                                             (3e-3, None), (3e-3, 6.25 * UM)])
+def test_x_grading_keeps_growth_across_the_wrap_lines(wrap, exit_size):
+    """A wrap only a few cells long ends finer than asked at its coarser line (the surplus is
+    blended towards its finer end), and the free piece beside it met that cell with the size
+    asked for: ratios up to 1.88 at growth 1.3 (105 um wrap, 5 um exit). The free piece now
+    meets the wrap's own end cell; where the ratio held, the nodes are those of before."""
+    from geometry.builders import x_pieces
+    p = SingleLandGeometry(**{**SINGLE, "wrap_end": SINGLE["wrap_start"] + wrap, "growth": 1.3,
+                              "h_wrap_exit": exit_size})
+    pieces = x_pieces(p)
+    h = np.diff(np.unique(np.concatenate(pieces)))
+    assert np.maximum(h[1:] / h[:-1], h[:-1] / h[1:]).max() <= 1.3 * (1 + 1e-9)
+    he = exit_size or p.h_wrap_line
+    plain = [graded_nodes(0.0, p.wrap_start, p.h_free, p.h_wrap_line, p.h_free, 1.3),
+             graded_nodes(p.wrap_end, p.length, he, p.h_free, p.h_free, 1.3)]
+    wrap_nodes = pieces[1]
+    for side, (mine, before), end, asked in ((0, (pieces[0], plain[0]), wrap_nodes[1] - wrap_nodes[0], p.h_wrap_line),
+                                             (1, (pieces[2], plain[1]), wrap_nodes[-1] - wrap_nodes[-2], he)):
+        if asked <= 1.3 * end * (1 + 1e-9):
+            assert np.array_equal(mine, before), side
