@@ -296,8 +296,15 @@ def this_scenes_rows(rows: list[dict], geometries: list[str], domains, speeds: l
     """{(geometry, domain, speed): the last row on record of that case's scene with these
     ``overrides``} (a record can hold the same case of another --set; a converged row stands
     before a later failed one of the same scene)."""
-    wanted = {scene_hash(scene_for(g, d, v, overrides)): (g, d, v)
-              for g in geometries for d in domains for v in speeds}
+    from solver.scene import SceneError
+    wanted = {}
+    for g in geometries:
+        for d in domains:
+            for v in speeds:
+                try:  # a domain this run did not solve may refuse these overrides
+                    wanted[scene_hash(scene_for(g, d, v, overrides))] = (g, d, v)
+                except (SceneError, ValueError):
+                    continue
     out = {}
     for r in rows:
         key = wanted.get(r["scene_hash"])

@@ -198,13 +198,14 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                                rtol=None if target >= 1.0 and final else STEP_RTOL, stall=stall))
         except SolverError as err:
             if before is not None:  # back before the plateau's step, which counts as failed
-                done, target, earlier, before = before
+                done, target, earlier, kept = before
+                before = None
                 rejected.append(steps.pop())
                 earlier.copy(state)
                 earlier.destroy()
                 _restore(problem, state)
                 _destroy(tangent)
-                tangent = solver.tangent(problem.set_speed, done) if done > 0.0 else None
+                tangent = kept  # the tangent at that state, as an ordinary retry keeps it
                 log.info("  the step to %.4g of the speed, accepted on a plateau, undone too: "
                          "on from %.4g", target, done)
             if done == 0.0:
@@ -232,10 +233,10 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                     f"with 25 um), a finer mesh at the land edges (numerics.h_land_edge) and the "
                     f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
             continue
-        if before is not None:
-            before[2].destroy()
-        before = ((done, target, state.copy(), None)
-                  if steps[-1].reason_name == "CONVERGED_ON_PLATEAU" else None)
+        _forget(before)
+        before = None
+        if steps[-1].reason_name == "CONVERGED_ON_PLATEAU":
+            before, tangent = (done, target, state.copy(), tangent), None  # the tangent kept
         compat.petsc_vec(problem.u).copy(state)
         done = target
         if done >= 1.0:
@@ -245,10 +246,16 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
         ratio = min(ratio**1.5, MAX_RATIO)
         target = min(1.0, done * ratio)
     _destroy(tangent)
-    if before is not None:
-        before[2].destroy()
+    _forget(before)
     problem.sync()
     return steps
+
+
+def _forget(before) -> None:
+    """Free the state and tangent that a provisional (plateau) step of _speed kept."""
+    if before is not None:
+        before[2].destroy()
+        _destroy(before[3])
 
 
 def _first_try(done: float) -> tuple[float, float]:

@@ -126,7 +126,8 @@ class Sweep:
                 raise SceneError(f"--set {text!r}: {dotted} is swept or set by the sweep (the "
                                  "roller turns at the tape speed); give the script's grid "
                                  "options instead (--help lists them)")
-        if "roller_speed" in data.get("operation", {}):
+        operation = data.get("operation", {})
+        if isinstance(operation, dict) and "roller_speed" in operation:
             raise SceneError(f"operation.roller_speed = {data['operation']['roller_speed']!r} in the "
                              "scene file: a sweep runs the roller at each case's tape speed "
                              "(no slip); remove it from the file")

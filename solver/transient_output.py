@@ -111,7 +111,7 @@ class TransientOutput:
         traction, h_f, h_min = self.figures()
         c = self.problem.c
         # on a restart the history already holds the start's row (kept by _start_history)
-        new_row = self.last is None or t > self.last * (1 + 1e-12)
+        new_row = self.last is None or t > self.last
         dt = 0.0 if self.last is None else t - self.last
         self.last = t
         row = (t, dt, self.problem.speed_fraction,
@@ -154,9 +154,14 @@ def _series_into_place(out_dir: Path) -> None:
     tmp.unlink()
 
 
+# relative: a history row within this of a restart's t0 is the checkpoint's own (rows written
+# before 2026-12-25 held 11 digits, 5e-11 relative; since, 17, which read back exactly)
+SAME_TIME = 1e-10
+
+
 def _append_row(path: Path, row: tuple) -> None:
     with open(path, "a") as f:
-        f.write(",".join(f"{v:.10e}" for v in row) + "\n")
+        f.write(",".join(f"{v:.16e}" for v in row) + "\n")  # 17 digits: t read back exactly
 
 
 def _start_history(path: Path, t0: float) -> float | None:
@@ -170,10 +175,10 @@ def _start_history(path: Path, t0: float) -> float | None:
                 values = [float(v) for v in line.split(",")]
             except ValueError:
                 break
-            if len(values) != len(COLUMNS) or values[0] > t0 * (1 + 1e-12):
+            if len(values) != len(COLUMNS) or values[0] > t0 * (1 + SAME_TIME):
                 break
             rows.append(line)
-            last = values[0]
+            last = t0 if abs(values[0] - t0) <= SAME_TIME * t0 else values[0]
     _atomic_text(path, ",".join(COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
     return last
 
@@ -219,16 +224,16 @@ def save_checkpoint(path: Path, problem, u_t: fem.Function, t: float, dt: float)
 
 def checkpoint_time(path: Path) -> float:
     """The time [s] a checkpoint file holds (ValueError naming transient.initial_state)."""
-    return float(_read_checkpoint(Path(path))["t"])
+    return float(_read_checkpoint(Path(path), ("t",))["t"])
 
 
-def _read_checkpoint(path: Path) -> dict:
-    """The arrays of a checkpoint file (ValueError naming transient.initial_state)."""
+def _read_checkpoint(path: Path, keys=("keys", "u", "u_t", "t", "dt")) -> dict:
+    """The arrays ``keys`` of a checkpoint file (ValueError naming transient.initial_state)."""
     if not path.exists():
         raise ValueError(f"transient.initial_state = {str(path)!r}: no such checkpoint")
     try:
         with np.load(path) as f:
-            return {k: f[k] for k in ("keys", "u", "u_t", "t", "dt")}
+            return {k: f[k] for k in keys}
     except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
         raise ValueError(f"transient.initial_state = {str(path)!r}: not a checkpoint of a "
                          f"transient run ({type(err).__name__}: {err}); give 'rest', 'dry' or "

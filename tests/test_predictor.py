@@ -203,17 +203,23 @@ def test_a_prediction_that_converges_below_vacuum_is_not_tried_again_from_the_st
 
 class _Scripted(_Path):
     """The stand-in whose tries at a target converge, stall or plateau as ``script`` says: a
-    list of (target, outcome) consumed in order where the target matches, else converge."""
+    list of (target, outcome) consumed in order where the target matches, else converge. A
+    converged try leaves the state filled with its target (a stall leaves it moved), and each
+    try records the state it started from (``starts``)."""
 
     def __init__(self, problem, script):
         super().__init__(problem)
-        self.script = list(script)
+        self.script, self.starts = list(script), []
 
     def solve(self, what, **_):
         from solver.nonlinear import SolveInfo, SolverError
         target = what.split(" at ")[1].split(" of ")[0]
         self.tries.append(target)
+        u = self.problem.u
+        self.starts.append(MPI.COMM_WORLD.allreduce(float(u.x.array.max(initial=-1e300)), op=MPI.MAX))
         outcome = self.script.pop(0)[1] if self.script and self.script[0][0] == target else "ok"
+        u.x.array[:] = -1.0 if outcome == "stall" else float(target)
+        u.x.scatter_forward()
         if outcome == "stall":
             raise SolverError("stalled (test)", "stalled (test)")
         return SolveInfo(True, 4, "CONVERGED_ON_PLATEAU" if outcome == "plateau"
@@ -235,6 +241,7 @@ def test_a_failure_after_a_plateau_step_undoes_that_step_too(after):
     steps = continuation._speed(problem, solver, scene, rejected=rejected)
     if after == "stall":  # back to 1/16, then 1/16 * sqrt(4) = 1/8; before, 0.25 * sqrt(4) = 0.5
         assert solver.tries[:5] == ["0.0625", "1", "0.25", "1", "0.125"]
+        assert solver.starts[4] == pytest.approx(0.0625)  # from 1/16's state, not 1/4's
         assert len(rejected) == 3  # the two stalls and the plateau step undone
     else:
         assert solver.tries == ["0.0625", "1", "0.25", "1"]

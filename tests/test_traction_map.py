@@ -279,6 +279,6 @@ def test_a_scene_file_with_its_own_roller_speed_is_refused(tmp_path):
     text = (ROOT / "runs" / "ch5_traction_map.toml").read_text()
     scene = tmp_path / "slip.toml"
     scene.write_text(text.replace("[operation]", "[operation]\nroller_speed = \"3 m/s\"", 1))
-    assert "roller_speed = " in scene.read_text()
+    assert '[operation]\nroller_speed = "3 m/s"' in scene.read_text()
     with pytest.raises(SceneError, match="operation.roller_speed"):
         sw.load_sweep(str(scene), [], [sw.Case(300e-6, 600e-6, 0.5, 1.0)], 1, 1)

@@ -424,31 +424,34 @@ def test_post_step_after_a_failed_step_records_nothing(span):
         solver.destroy()
 
 
-def test_a_restart_in_place_keeps_one_history_row_per_time(span, tmp_path):
+@pytest.mark.parametrize("t0, digits", [(2e-4, 10), (1.2345678901234567e-4, 10), (1.2345678901234567e-4, 16)])
+def test_a_restart_in_place_keeps_one_history_row_per_time(span, tmp_path, t0, digits):
     """A restart from the checkpoint in its own directory: the history keeps the rows up to the
-    checkpoint's time, whose row is not written again, and the checkpoint is not rewritten at
-    the start (it held the short first step RESTART_STEP dt as the step to go on with)."""
+    checkpoint's time, whose row is not written again (also where it was written with the 11
+    digits of before 2026-12-25, 5e-11 off t0), and the checkpoint is not rewritten at the
+    start (it held the short first step RESTART_STEP dt as the step to go on with)."""
     from solver.pipeline import _flying_point
     from solver.transient_output import CHECKPOINT, COLUMNS, HISTORY, TransientOutput
     scene, problem, _ = span
     comm = problem.domain.comm
     out = Path(comm.bcast(str(tmp_path) if comm.rank == 0 else None, root=0))
+    times = (0.0, 0.5 * t0, t0, 1.5 * t0)
     if comm.rank == 0:
-        rows = "".join(",".join(f"{v:.10e}" for v in (t, 1e-4, 1, 1, 0, 0, 0, 1)) + "\n"
-                       for t in (0.0, 1e-4, 2e-4, 3e-4))
+        rows = "".join(",".join(f"{v:.{digits}e}" for v in (t, 1e-4, 1, 1, 0, 0, 0, 1)) + "\n"
+                       for t in times)
         (out / HISTORY).write_text(",".join(COLUMNS) + "\n" + rows)
     comm.barrier()
     output = TransientOutput(problem, scene.transient, out, _flying_point(problem.domain))
-    output.start(2e-4)
+    output.start(t0)
     try:
-        for t in (2e-4, 2.5e-4):
+        for t in (t0, 1.25 * t0):
             output(SimpleNamespace(rate=0.0), t)
         assert not (out / CHECKPOINT).exists()
     finally:
         output.xdmf.close()
     comm.barrier()
-    times = np.loadtxt(out / HISTORY, delimiter=",", skiprows=1)[:, 0]
-    assert times == pytest.approx([0.0, 1e-4, 2e-4, 2.5e-4], rel=1e-12, abs=1e-20)
+    got = np.loadtxt(out / HISTORY, delimiter=",", skiprows=1)[:, 0]
+    assert got == pytest.approx([0.0, 0.5 * t0, t0, 1.25 * t0], rel=1e-9, abs=1e-20)
 
 
 def test_a_dry_start_is_under_the_tension_the_schedule_starts_with():

@@ -119,6 +119,9 @@ def run_one(scene, ranks, overrides, petsc, timeout) -> dict:
         except subprocess.TimeoutExpired:
             _stop(proc)  # mpirun and its ranks: a killed mpirun alone leaves them running
             return {"converged": False, "message": f"timeout after {timeout} s"}
+        except BaseException:  # Ctrl-C: in its own session the job does not get the SIGINT
+            _stop(proc)
+            raise
         wall = time.perf_counter() - start
         proc = subprocess.CompletedProcess(args, proc.returncode, stdout, stderr)
         path = Path(out) / "summary.json"
@@ -131,7 +134,7 @@ def run_one(scene, ranks, overrides, petsc, timeout) -> dict:
 
 def _stop(proc: subprocess.Popen) -> None:
     """Terminate the process group of ``proc`` (its own session), then kill what is left."""
-    for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, None)):
+    for sig, wait in ((signal.SIGTERM, 10), (signal.SIGKILL, 30)):
         try:
             os.killpg(proc.pid, sig)
         except ProcessLookupError:
@@ -194,16 +197,20 @@ def uncertainty(levels: list[dict], ref: dict) -> dict:
         if ref["how"][key].startswith(EXTRAPOLATED):
             out[key] = GCI_MARGIN * abs(ref[key] - levels[-1][key]) / abs(ref[key])
         else:
-            out[key] = max(c[key] for c in changes)
-    out["land_contact_force"] = max(c["land_contact_force"] for c in changes)
+            out[key] = max(_or_inf(c[key]) for c in changes)
+    out["land_contact_force"] = max(_or_inf(c["land_contact_force"]) for c in changes)
     return out
+
+
+def _or_inf(value: float) -> float:
+    return math.inf if math.isnan(value) else value
 
 
 def bound(errs: dict, ref: dict) -> float:
     """The largest of error + reference uncertainty over the figures (``uncertainty``); inf
     where a figure could not be compared (nan)."""
     total = (errs[k] + ref["uncertainty"].get(k, 0.0) for k in (*FIGURES, "land_contact_force"))
-    return max(v if not math.isnan(v) else math.inf for v in total)
+    return max(_or_inf(v) for v in total)
 
 
 def _land_forces(s: dict) -> list[float]:
@@ -217,7 +224,7 @@ def errors(s: dict, ref: dict) -> dict:
     out["land_contact_force"] = (max(abs(a - b) for a, b in zip(f, fr)) / scale
                                  if len(f) == len(fr) else float("nan"))
     # a figure that cannot be compared (another land count: nan) is no error of 0
-    out["max"] = max(v if not math.isnan(v) else math.inf for v in out.values())
+    out["max"] = max(_or_inf(v) for v in out.values())
     return out
 
 
