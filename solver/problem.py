@@ -215,8 +215,10 @@ class TapeProblem:
 
     @property
     def speed_fraction(self) -> float:
-        """The tape speed now applied over the scene's (0 for a scene at rest)."""
-        return self.c["Vt"].value / max(self.scene.operation.tape_speed, 1e-300)
+        """The speeds now applied over the scene's, U = Vt + Vr over its own (0 for a scene at
+        rest; a stationary tape on a turning roller counts too)."""
+        full = self.scene.operation.tape_speed + self.scene.roller_speed
+        return float(self.c["U"].value) / full if full > 0 else 0.0
 
     @property
     def belt_wrap_pressure(self) -> float:

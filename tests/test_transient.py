@@ -470,3 +470,15 @@ def test_a_dry_start_is_under_the_tension_the_schedule_starts_with():
     area = (t.wrap_end - t.wrap_start) * (t.y_max - t.y_min)
     assert balance.belt_wrap == pytest.approx(0.5 * scene.belt_wrap_pressure * area, rel=1e-12)
     assert balance.residual < 1e-6
+
+
+@pytest.mark.parametrize("tape, roller", [("6 m/s", None), ("0", "2 m/s"), ("0", "0")])
+def test_speed_fraction_counts_the_roller_speed(tape, roller):
+    """The history's and summary's speed fraction is U = Vt + Vr over the scene's: a stationary
+    tape on a turning roller read 0 at any fraction (it took the tape speed alone)."""
+    extra = [f"operation.tape_speed={tape}"] + ([f"operation.roller_speed={roller}"] if roller else [])
+    scene = load_scene(None, [*FREE_SPAN, *extra])
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    problem.set_speed(0.5)
+    moving = scene.operation.tape_speed + scene.roller_speed > 0
+    assert problem.speed_fraction == pytest.approx(0.5 if moving else 0.0)
