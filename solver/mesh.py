@@ -121,15 +121,26 @@ def _geometry_params(scene: Scene):
                              grooved=r.grooved, **sizes)
 
 
+class MeshError(RuntimeError):
+    """gmsh or a builder failed on a geometry that passed the checks (raised on every rank)."""
+
+
 def build_domain(params, comm=MPI.COMM_WORLD) -> Domain:
-    """Mesh the geometry with gmsh on rank 0 and distribute it over ``comm``."""
+    """Mesh the geometry with gmsh on rank 0 and distribute it over ``comm``. Raises, on every
+    rank, ValueError for what the builder refuses (too many cells) and MeshError where gmsh or
+    the builder fails."""
     builder = build_single_land if isinstance(params, SingleLandGeometry) else build_full_width
     if comm.rank == 0:
         gmsh.initialize(["gmsh", "-nopopup"], False)
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("groovefoil")
     try:  # a geometry the builder refuses is refused on every rank, not on rank 0 alone
-        tags = on_root(comm, builder, gmsh.model, params)
+        try:
+            tags = on_root(comm, builder, gmsh.model, params)
+        except ValueError:
+            raise
+        except Exception as err:  # noqa: BLE001 - gmsh raises plain Exception; on every rank
+            raise MeshError(f"gmsh could not mesh this geometry ({type(err).__name__}: {err})") from err
         mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model if comm.rank == 0 else None,
                                                            comm, 0, gdim=2)
     finally:

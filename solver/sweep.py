@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Callable
 
 from solver import continuation
-from solver.mesh import build_domain, geometry_params
+from solver.mesh import MeshError, build_domain, geometry_params
 from solver.mpi_main import on_root
 from solver.nonlinear import SolverError
 from solver.outdir import make_writable
@@ -196,7 +196,7 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
         warm = problem is not None and previous > 0.0
         try:
             if domain is None:
-                domain = build_domain(geometry_params(scene), comm)
+                domain = _mesh(scene, comm)
             if problem is None:
                 problem = TapeProblem(domain, scene)
             else:
@@ -212,6 +212,15 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
                    wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
         rows.append(row)
     return rows
+
+
+def _mesh(scene: Scene, comm):
+    """The case's mesh; a geometry that cannot be meshed (raised on every rank of ``comm``) is
+    this case's failure, a SolverError, not the whole sweep's."""
+    try:
+        return build_domain(geometry_params(scene), comm)
+    except (MeshError, ValueError) as err:
+        raise SolverError(f"no mesh for this case: {err}") from err
 
 
 def solve_case(problem: TapeProblem, scene: Scene, start_fraction: float):

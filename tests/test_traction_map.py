@@ -282,3 +282,28 @@ def test_a_scene_file_with_its_own_roller_speed_is_refused(tmp_path):
     assert '[operation]\nroller_speed = "3 m/s"' in scene.read_text()
     with pytest.raises(SceneError, match="operation.roller_speed"):
         sw.load_sweep(str(scene), [], [sw.Case(300e-6, 600e-6, 0.5, 1.0)], 1, 1)
+
+
+def test_a_case_that_cannot_be_meshed_is_a_failed_row_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    """gmsh failing on one geometry (raised on every rank of its sub-communicator) used to stop
+    the whole sweep (exit 4), and every rerun at the same case; it is now that case's failed
+    row, and the other geometry's case is solved."""
+    from solver import mesh, sweep as sw
+    scene = str(ROOT / "runs" / "ch5_traction_map.toml")
+    cases = [sw.Case(300e-6, 600e-6, 0.5, 1.0), sw.Case(600e-6, 600e-6, 0.5, 1.0)]
+    sweep = sw.load_sweep(scene, [], cases, 1, 1)
+    real = mesh.build_full_width, mesh.build_single_land
+
+    def refuse(builder):
+        def build(model, params):
+            if abs(params.land_width - 600e-6) < 1e-12:
+                raise Exception("Could not mesh (test)")  # what gmsh's API raises
+            return builder(model, params)
+        return build
+    monkeypatch.setattr(mesh, "build_full_width", refuse(real[0]))
+    monkeypatch.setattr(mesh, "build_single_land", refuse(real[1]))
+    result = sw.drive(sweep, cases, tmp_path, say=lambda *a, **k: None)
+    rows = {r["land_width_m"]: r for r in result.rows}
+    assert rows[600e-6]["converged"] is False and "no mesh for this case" in rows[600e-6]["message"]
+    assert "Could not mesh (test)" in rows[600e-6]["message"]
+    assert rows[300e-6]["converged"] and result.failed == 1
