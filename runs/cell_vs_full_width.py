@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import itertools
 import json
 import os
 import sys
@@ -298,13 +299,11 @@ def this_scenes_rows(rows: list[dict], geometries: list[str], domains, speeds: l
     before a later failed one of the same scene)."""
     from solver.scene import SceneError
     wanted = {}
-    for g in geometries:
-        for d in domains:
-            for v in speeds:
-                try:  # a domain this run did not solve may refuse these overrides
-                    wanted[scene_hash(scene_for(g, d, v, overrides))] = (g, d, v)
-                except (SceneError, ValueError):
-                    continue
+    for case in itertools.product(geometries, domains, speeds):
+        try:  # a domain this run did not solve may refuse these overrides
+            wanted[scene_hash(scene_for(*case, overrides))] = case
+        except (SceneError, ValueError):
+            continue
     out = {}
     for r in rows:
         key = wanted.get(r["scene_hash"])

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
-from solver.nonlinear import (DRY_PREFIX, VI_PREFIX, OutOfReach, SolveInfo, SolverError,
-                              SteadySolver, log)
+from solver.nonlinear import (DRY_PREFIX, ON_PLATEAU, VI_PREFIX, OutOfReach, SolveInfo,
+                              SolverError, SteadySolver, log)
 
 FIRST_SPEED = 1.0 / 16   # first continuation step, as a fraction of the scene's speeds
 MIN_SPEED = 1e-5         # give up below this fraction
@@ -198,14 +199,13 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                                rtol=None if target >= 1.0 and final else STEP_RTOL, stall=stall))
         except SolverError as err:
             if before is not None:  # back before the plateau's step, which counts as failed
-                done, target, earlier, kept = before
-                before = None
+                done, target = before.done, before.target
                 rejected.append(steps.pop())
-                earlier.copy(state)
-                earlier.destroy()
+                before.state.copy(state)
+                before.state.destroy()
                 _restore(problem, state)
                 _destroy(tangent)
-                tangent = kept  # the tangent at that state, as an ordinary retry keeps it
+                tangent, before = before.tangent, None  # that state's, as an ordinary retry keeps it
                 log.info("  the step to %.4g of the speed, accepted on a plateau, undone too: "
                          "on from %.4g", target, done)
             if done == 0.0:
@@ -235,8 +235,8 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
             continue
         _forget(before)
         before = None
-        if steps[-1].reason_name == "CONVERGED_ON_PLATEAU":
-            before, tangent = (done, target, state.copy(), tangent), None  # the tangent kept
+        if steps[-1].reason_name == ON_PLATEAU:
+            before, tangent = _Provisional(done, target, state.copy(), tangent), None
         compat.petsc_vec(problem.u).copy(state)
         done = target
         if done >= 1.0:
@@ -251,11 +251,20 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
     return steps
 
 
-def _forget(before) -> None:
+class _Provisional(NamedTuple):
+    """What _speed keeps of the state before a step accepted on a plateau: its fraction
+    ``done``, the step's ``target``, and the ``state`` and ``tangent`` at ``done``."""
+    done: float
+    target: float
+    state: object
+    tangent: object
+
+
+def _forget(before: _Provisional | None) -> None:
     """Free the state and tangent that a provisional (plateau) step of _speed kept."""
     if before is not None:
-        before[2].destroy()
-        _destroy(before[3])
+        before.state.destroy()
+        _destroy(before.tangent)
 
 
 def _first_try(done: float) -> tuple[float, float]:

@@ -134,19 +134,25 @@ def build_domain(params, comm=MPI.COMM_WORLD) -> Domain:
         gmsh.initialize(["gmsh", "-nopopup"], False)
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("groovefoil")
-    try:  # a geometry the builder refuses is refused on every rank, not on rank 0 alone
-        try:
-            tags = on_root(comm, builder, gmsh.model, params)
-        except ValueError:
-            raise
-        except Exception as err:  # noqa: BLE001 - gmsh raises plain Exception; on every rank
-            raise MeshError(f"gmsh could not mesh this geometry ({type(err).__name__}: {err})") from err
+    try:
+        tags = _built(comm, builder, params)
         mesh, cell_tags, facet_tags = compat.model_to_mesh(gmsh.model if comm.rank == 0 else None,
                                                            comm, 0, gdim=2)
     finally:
         if comm.rank == 0:
             gmsh.finalize()
     return _with_indicators(mesh, cell_tags, facet_tags, tags)
+
+
+def _built(comm, builder, params):
+    """The builder's tags, from gmsh on rank 0; what it refuses (ValueError) or where gmsh fails
+    (MeshError) is raised on every rank, not on rank 0 alone."""
+    try:
+        return on_root(comm, builder, gmsh.model, params)
+    except ValueError:
+        raise
+    except Exception as err:  # noqa: BLE001 - gmsh raises plain Exception
+        raise MeshError(f"gmsh could not mesh this geometry ({type(err).__name__}: {err})") from err
 
 
 def _with_indicators(mesh, cell_tags, facet_tags, tags) -> Domain:

@@ -85,6 +85,7 @@ STALLED = PETSc.SNES.ConvergedReason.DIVERGED_DTOL
 # above it (the full width's soft asperities at 2e-10) is still a stall. (PETSc's code
 # CONVERGED_FNORM_ABS; reported as CONVERGED_ON_PATH.)
 CONVERGED_ON_PATH = PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
+ON_PATH, ON_PLATEAU = "CONVERGED_ON_PATH", "CONVERGED_ON_PLATEAU"  # the names they are reported by
 # A loose solve (an intermediate state, a starting point: ``accept`` > 0) that stalls on a
 # plateau at most ``accept`` times its initial residual norm is taken as converged there
 # (PETSc's code CONVERGED_ITS, reported as CONVERGED_ON_PLATEAU): Newton has found the state that plateau stands for, and what
@@ -316,7 +317,7 @@ class SteadySolver:
             return reasons.CONVERGED_FNORM_ABS
         on_path = fnorm <= min(rtol, self._path_rtol) * self._scale
         if it == 0 and on_path:
-            return self._own(CONVERGED_ON_PATH, "CONVERGED_ON_PATH")
+            return self._own(CONVERGED_ON_PATH, ON_PATH)
         if it > 0 and fnorm <= rtol * self._history[0]:
             return reasons.CONVERGED_FNORM_RELATIVE
         if it > 0 and ynorm <= stol * xnorm:
@@ -326,9 +327,9 @@ class SteadySolver:
         if (self._stall and it >= STALL_WINDOW
                 and fnorm > STALL_FACTOR * self._history[it - STALL_WINDOW]):
             if on_path:
-                return self._own(CONVERGED_ON_PATH, "CONVERGED_ON_PATH")
+                return self._own(CONVERGED_ON_PATH, ON_PATH)
             if fnorm <= self._accept * self._history[0]:
-                return self._own(PLATEAU, "CONVERGED_ON_PLATEAU")
+                return self._own(PLATEAU, ON_PLATEAU)
             return STALLED
         return reasons.ITERATING
 

@@ -265,9 +265,10 @@ def _closed_form(scene: Scene) -> dict | None:
     try:
         exact = dry_contact(t.youngs_modulus, t.poisson_ratio, t.thickness, r.radius,
                             scene.operation.tension, t.width, r.land_width, r.groove_width)
-    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as err:
-        return {"unavailable": f"{type(err).__name__}: {err}" if not isinstance(err, RuntimeError)
-                else str(err)}
+    except RuntimeError as err:  # the closed form's own refusals say why
+        return {"unavailable": str(err)}
+    except (ArithmeticError, np.linalg.LinAlgError) as err:
+        return {"unavailable": f"{type(err).__name__}: {err}"}
     return {"state": exact.state, "land_line_load_N_per_m": exact.land_line_load,
             "corner_force_N_per_m": exact.corner_force, "inner_force_N_per_m": exact.inner_force,
             "half_patch_width_m": exact.half_patch_width}

@@ -128,7 +128,7 @@ class Sweep:
                                  "options instead (--help lists them)")
         operation = data.get("operation", {})
         if isinstance(operation, dict) and "roller_speed" in operation:
-            raise SceneError(f"operation.roller_speed = {data['operation']['roller_speed']!r} in the "
+            raise SceneError(f"operation.roller_speed = {operation['roller_speed']!r} in the "
                              "scene file: a sweep runs the roller at each case's tape speed "
                              "(no slip); remove it from the file")
         self.data, self.overrides = copy.deepcopy(data), list(overrides)

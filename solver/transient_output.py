@@ -204,13 +204,17 @@ def _dof_keys(problem) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(index), np.concatenate(keys)
 
 
+def _owned(problem, index: np.ndarray) -> np.ndarray:
+    """Which of ``index`` (into W's local arrays) this rank owns."""
+    return index < problem.W.dofmap.index_map.size_local * problem.W.dofmap.index_map_bs
+
+
 def save_checkpoint(path: Path, problem, u_t: fem.Function, t: float, dt: float) -> None:
     """Write U, U_t at time t [s] (and the next step dt [s]) atomically (collective)."""
     comm = problem.domain.comm
     path = Path(path)
     index, keys = _dof_keys(problem)
-    imap = problem.W.dofmap.index_map
-    owned = index < imap.size_local * problem.W.dofmap.index_map_bs
+    owned = _owned(problem, index)
     index, keys = index[owned], keys[owned]
     parts = comm.gather((keys, problem.u.x.array[index], u_t.x.array[index]), root=0)
     if comm.rank == 0:
@@ -248,8 +252,7 @@ def load_checkpoint(path: Path, problem) -> tuple[np.ndarray, np.ndarray, float,
     index, keys = _dof_keys(problem)
     rows = np.array([lookup.get(tuple(k), -1) for k in keys.tolist()], dtype=np.int64)
     missing = comm.allreduce(int((rows < 0).sum()), op=MPI.SUM)
-    owned = index < problem.W.dofmap.index_map.size_local * problem.W.dofmap.index_map_bs
-    size = comm.allreduce(int(owned.sum()), op=MPI.SUM)
+    size = comm.allreduce(int(_owned(problem, index).sum()), op=MPI.SUM)
     if missing or size != len(data["keys"]):
         raise ValueError(f"transient.initial_state = {str(path)!r}: written for {len(data['keys'])} "
                          f"dofs, this mesh has {size}"
