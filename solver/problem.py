@@ -35,11 +35,18 @@ LENGTH_SCALE = 1e-6  # [m]: w_hat = w / LENGTH_SCALE
 
 def _quadrature_degrees(form) -> dict:
     """{(integral type, subdomain id): quadrature degree} that FFCx gives the integrals of
-    ``form`` which do not set one (UFL's estimate over the whole group of terms)."""
+    ``form`` which do not set one (UFL's estimate over the whole group of terms).
+
+    UFL estimates the degrees right after grouping the integrals (compute_form_data, UFL
+    2022.2 and 2024.2 alike); of the steps after it only the integral scaling changes the
+    estimate (it adds the degree of the quadrilateral's det J). The pullbacks, the geometry
+    lowering and the restrictions are skipped here: they took two thirds of this estimate's
+    time, which every rank spends on every problem it sets up (tests/test_jacobian_split.py
+    checks the degrees against FFCx's whole pipeline)."""
     from ufl.algorithms import compute_form_data
-    data = compute_form_data(form, do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
-                             do_apply_geometry_lowering=True, do_apply_restrictions=True,
-                             do_estimate_degrees=True)
+    data = compute_form_data(form, do_apply_function_pullbacks=False, do_apply_integral_scaling=True,
+                             do_apply_geometry_lowering=False, do_apply_default_restrictions=False,
+                             do_apply_restrictions=False, do_estimate_degrees=True)
     degrees = {}
     for group in data.integral_data:
         for integral in group.integrals:

@@ -10,7 +10,7 @@ from mpi4py import MPI
 from solver import compat
 from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SteadySolver
-from solver.problem import TapeProblem
+from solver.problem import TapeProblem, _group_key, _quadrature_degrees
 from solver.scene import load_scene
 
 
@@ -37,6 +37,33 @@ def test_jacobian_in_parts_is_the_whole_jacobian(extra):
         assert _relative_difference(whole, problem.bcs, solver.A) <= 1e-12
     finally:
         solver.destroy()
+
+
+def _ffcx_degrees(form) -> dict:
+    """The estimated degrees of ``form``'s integrals after UFL's whole pipeline, as FFCx runs
+    it (pullbacks, integral scaling, geometry lowering, restrictions)."""
+    from ufl.algorithms import compute_form_data
+    data = compute_form_data(form, do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
+                             do_apply_geometry_lowering=True, do_apply_restrictions=True,
+                             do_estimate_degrees=True)
+    return {_group_key(group.integral_type, group.subdomain_id):
+            integral.metadata()["estimated_polynomial_degree"]
+            for group in data.integral_data for integral in group.integrals
+            if integral.metadata().get("quadrature_degree") is None}
+
+
+@pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"], ["numerics.degree=3"],
+                                   ["air.slip=none", "air.compressible=false"]],
+                         ids=["with air", "dry", "deflection Q3", "incompressible, no slip"])
+def test_quadrature_degrees_are_ffcx_degrees(extra):
+    """The shortened pipeline of _quadrature_degrees gives the whole pipeline's degrees for
+    every integral of the Jacobian (the integral scaling, which it keeps, raises them by the
+    quadrilateral's det J: without it they come out 2 lower)."""
+    scene = load_scene(None, COARSE + extra)
+    problem = TapeProblem(build_domain(geometry_params(scene), MPI.COMM_WORLD), scene)
+    J = ufl.derivative(problem.residual_ufl, problem.u, ufl.TrialFunction(problem.W))
+    degrees = _quadrature_degrees(J)
+    assert degrees and degrees == _ffcx_degrees(J)
 
 
 def _relative_difference(form, bcs, A) -> float:
