@@ -10,8 +10,10 @@ from rest, then times the *floor* at the converged state: one residual and one J
 assembly plus the factorisation and one linear solve with the same PETSc options. The ratio
 solve / floor says how many such Newton steps the whole continuation costs. The driver prints
 a Markdown table and the fitted exponents a in time ~ DOFs^a and memory ~ DOFs^b (least
-squares in log-log over the factors, per rank count). Recorded output:
-runs/recorded/scaling_default.txt.
+squares in log-log over the factors, per rank count). "process s" is the worker's whole wall
+time, mpirun to exit: start-up, the solve and the floor's own measurement (a second solver's
+set-up and analysis); the main job's time is benchmark_default.py's (until 2026-12-25 this
+column was named "job s"). Recorded output: runs/recorded/scaling_default.txt.
 """
 from __future__ import annotations
 
@@ -122,7 +124,7 @@ def drive(args) -> None:
 def report(rows, args) -> None:
     print(f"# scaling.py {args.scene or '(default scene)'} --factors "
           f"{' '.join(map(str, args.factors))} --ranks {' '.join(map(str, args.ranks))}")
-    print("| factor | ranks | cells | dofs | Newton | solve s | job s | residual s | Jacobian s "
+    print("| factor | ranks | cells | dofs | Newton | solve s | process s | residual s | Jacobian s "
           "| factor+solve s | solve / floor | peak MB max rank / all | traction |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
@@ -142,7 +144,7 @@ def report(rows, args) -> None:
             one = next(r for r in rows if r["factor"] == factor and r["ranks"] == 1)
             two = next(r for r in rows if r["factor"] == factor and r["ranks"] == 2)
             print(f"- factor {factor:g}: 2-rank speed-up, solve {one['solve_s'] / two['solve_s']:.2f}, "
-                  f"job {one['process_s'] / two['process_s']:.2f}; traction 1 vs 2 ranks "
+                  f"process {one['process_s'] / two['process_s']:.2f}; traction 1 vs 2 ranks "
                   f"{abs(one['traction_ratio'] - two['traction_ratio']):.1e}")
 
 
