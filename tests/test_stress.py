@@ -28,6 +28,50 @@ def test_every_stress_case_is_a_valid_scene(case):
     geometry_params(scene)
 
 
+@pytest.mark.parametrize("n, seed", [(12, 1), (40, 2)])
+def test_random_cases_cover_the_envelope_and_are_valid_scenes(n, seed):
+    """--random: one value in each of n strata of every parameter's range (a Latin hypercube),
+    so both ends are sampled; both slip models equally often; reproducible from the seed; every
+    case a valid scene, within the envelope after rounding."""
+    import numpy as np
+    values, slips = stress_test.envelope_sample(n, seed)
+    for key, (lo, hi, log) in stress_test.ENVELOPE.items():
+        t = np.log(values[key] / lo) / np.log(hi / lo) if log else (values[key] - lo) / (hi - lo)
+        assert sorted(np.floor(n * t).astype(int)) == list(range(n)), key
+    assert sorted(slips) == sorted(np.resize(stress_test.SLIPS, n))
+    cases = stress_test.random_cases(n, seed)
+    assert [c.overrides for c in cases] == [c.overrides for c in stress_test.random_cases(n, seed)]
+    assert len({c.name for c in cases}) == n
+    for case in cases:
+        scene = load_scene(case.scene, case.all_overrides())
+        geometry_params(scene)
+        assert 0 <= scene.operation.tape_speed <= 10 and 0.1 <= scene.operation.tension <= 1
+        assert 2.95e-6 <= scene.tape.thickness <= 12e-6 and 1e2 <= scene.contact.compliance <= 1e7
+        assert 5e-6 <= scene.numerics.h_land_edge <= 60e-6
+        assert 1 / 12.5 <= scene.roller.land_width / scene.roller.groove_width <= 12.5
+
+
+def test_only_picks_a_random_case_by_its_number_and_set_comes_last():
+    """--only "random 2:#3" picks that case of --random's sample; --set is added to every case,
+    after its own overrides (so it wins)."""
+    args, _ = stress_test.parse_args(["--random", "5", "--seed", "2", "--only", "random 2:#3",
+                                      "--set", "numerics.h_wrap_exit=25 um"])
+    (case,) = stress_test.select(args)
+    assert case.name == stress_test.random_cases(5, 2)[3].name
+    assert case.overrides == stress_test.random_cases(5, 2)[3].overrides + ("numerics.h_wrap_exit=25 um",)
+    args, _ = stress_test.parse_args(["--quick", "--set", "air.slip=none"])
+    assert all(c.overrides[-1] == "air.slip=none" for c in stress_test.select(args))
+    with pytest.raises(SystemExit, match="names no case"):
+        stress_test.select(stress_test.parse_args(["--random", "5", "--only", "random 1:#9"])[0])
+
+
+def test_a_malformed_set_is_refused_before_any_case(capsys):
+    """A bare 12.5 is 12.5 m: refused with the key named (on rank 0, which prints), exit 2."""
+    assert stress_test.main(["--quick", "--set", "numerics.h_wrap_exit=12.5"]) == 2
+    if MPI.COMM_WORLD.rank == 0:
+        assert "numerics.h_wrap_exit" in capsys.readouterr().err
+
+
 def test_case_names_are_unique():
     names = [c.name for c in ALL_CASES]
     assert len(names) == len(set(names))
@@ -94,6 +138,29 @@ def test_soft_asperities_converge_through_the_compliance_continuation(monkeypatc
     _, direct = _solve(["contact.compliance=1e4 Pa"])
     for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m"):
         assert via_compliance[key] == pytest.approx(direct[key], rel=1e-5, abs=1e-12), key
+
+
+# runs/recorded/stress_test_random.txt, seed 1, case 7: every parameter off the base at once
+RANDOM_SOFT = ("roller.land_width=120 um", "roller.groove_width=530 um", "operation.tape_speed=3.9 m/s",
+               "operation.tension=0.2 N", "tape.thickness=7.9 um", "numerics.h_land_edge=11 um",
+               "contact.compliance=590 Pa", "air.slip=ambient")
+
+
+@pytest.mark.slow
+def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_a_finer_exit_converges():
+    """Regression: with this scene file's 50 um wrap exit the compliance path stops at 13.7 kPa
+    of 590 Pa, and the message named only a stiffer compliance; it now names a finer wrap exit
+    too, and with 25 um exit cells the scene converges."""
+    from solver.nonlinear import OutOfReach
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT])
+    with pytest.raises(OutOfReach, match=r"(?s)stopped at P0 = .*finer wrap exit \(numerics.h_wrap_exit: "
+                                          r"this mesh's exit cells are 50 um"):
+        solve_steady(scene, MPI.COMM_WORLD)
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT,
+                                                 "numerics.h_wrap_exit=25 um"])
+    figures = summary(solve_steady(scene, MPI.COMM_WORLD))
+    assert figures["converged"] and figures["force_balance_residual"] < 1e-6
+    assert 0.0 < figures["traction_ratio"] < 1e-2 and 0.1e-6 < figures["flying_height_m"] < 1e-6
 
 
 def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypatch):

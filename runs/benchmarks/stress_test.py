@@ -2,6 +2,7 @@
 """Stress test of the steady solver over the operating envelope (issue 6, item 4).
 
     [mpirun -n N] python stress_test.py [--quick] [--full-width] [--only NAME;...]
+                                        [--random N [--seed S]] [--set TABLE.KEY=VALUE ...]
                                         [--csv FILE] [--strict] [PETSc options]
 
 Each case is a base scene plus ``table.key=value`` overrides, solved in-process by
@@ -14,7 +15,9 @@ value): tape speed 0-10 m/s, tension 0.1-1 N, 2LL/2LG from 1/12 to 12, thickness
 numerics.h_land_edge 5-60 um, contact compliance P0 100 Pa - 1e7 Pa, the slip models, the
 incompressible film and the film floor (2.5 and 40 nm); then corner cases, and with
 ``--full-width`` the default full-width scene at the envelope's ends and (250, 250) um at a
-2.5 nm floor (minutes each). ``--quick`` is a short list.
+2.5 nm floor (minutes each). ``--quick`` is a short list. ``--random N [--seed S]`` replaces
+the lists by N cases that vary every parameter at once (:func:`random_cases`; on the default
+full-width scene with ``--full-width``).
 
 Prints a Markdown table on rank 0 (and writes it as CSV to ``--csv``): per case the varied
 parameters, converged or failed (PETSc's reason, the solver's message), Newton iterations,
@@ -31,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import re
 import sys
 import time
@@ -120,6 +124,56 @@ def corner_cases() -> list[Case]:
         Case("corner", "slip ambient, 10 m/s, 3 um", ("air.slip=ambient", "operation.tape_speed=10 m/s",
                                                      "tape.thickness=3 um")),
     ]
+
+
+# The envelope of issue 6 as (low, high, log-spaced) per sampled parameter: tape speed, tension,
+# 2LL/2LG, land + groove pitch (the sweep's patterns span 600-800 um), thickness, land-edge
+# cell, asperity compliance; and the two slip models it names.
+ENVELOPE = {"tape_speed": (0.0, 10.0, False), "tension": (0.1, 1.0, True),
+            "land_groove_ratio": (1 / 12, 12.0, True), "pitch_um": (600.0, 800.0, False),
+            "thickness_um": (3.0, 12.0, True), "h_land_edge_um": (5.0, 60.0, True),
+            "compliance": (1e2, 1e7, True)}
+SLIPS = ("pressure-dependent", "ambient")
+
+
+def envelope_sample(n: int, seed: int):
+    """The Latin hypercube of :func:`random_cases` before rounding: {parameter: n values} over
+    ENVELOPE, and n slip models (each of SLIPS equally often)."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    values = {}
+    for k, (lo, hi, log) in ENVELOPE.items():
+        u = (rng.permutation(n) + rng.random(n)) / n
+        values[k] = np.exp(np.log(lo) + u * np.log(hi / lo)) if log else lo + u * (hi - lo)
+    return values, rng.permutation(np.resize(SLIPS, n))
+
+
+def random_cases(n: int, seed: int, full_width: bool = False) -> list[Case]:
+    """``n`` cases spread over the whole envelope at once (a Latin hypercube: every parameter's
+    range cut into ``n`` strata, one sample in each, the strata paired at random; log-uniform
+    where the range spans decades; the land-edge cell capped at half the narrower of land and
+    groove, as the geometry requires), reproducible from ``seed``. Where the one-at-a-time sweep
+    and the corners hold all parameters but one or three at the base, these vary all of them.
+    ``full_width``: on the default full-width scene instead of the single-land base."""
+    values, slips = envelope_sample(n, seed)
+    cases = []
+    for i in range(n):
+        v = {k: float(a[i]) for k, a in values.items()}
+        land = 5.0 * round(v["pitch_um"] * v["land_groove_ratio"] / (1 + v["land_groove_ratio"]) / 5.0)
+        groove = 5.0 * round(v["pitch_um"] / 5.0) - land
+        speed, tension = round(v["tape_speed"], 1), float(f"{v['tension']:.2g}")
+        # the land-edge cell at most half the narrower of land and groove (geometry.params)
+        thickness = round(v["thickness_um"], 1)
+        h = min(float(f"{v['h_land_edge_um']:.2g}"), 0.5 * min(land, groove))
+        compliance = float(f"{v['compliance']:.2g}")
+        label = (f"#{i} ({land:g}, {groove:g}) um, {speed:g} m/s, {tension:g} N, {thickness:g} um, "
+                 f"h {h:g} um, P0 {compliance:g} Pa, slip {slips[i]}")
+        cases.append(Case(f"random {seed}" + (" full width" if full_width else ""), label, (
+            f"roller.land_width={land:g} um", f"roller.groove_width={groove:g} um",
+            f"operation.tape_speed={speed:g} m/s", f"operation.tension={tension:g} N",
+            f"tape.thickness={thickness:g} um", *_mesh(h), f"contact.compliance={compliance:g} Pa",
+            f"air.slip={slips[i]}"), scene=None if full_width else SINGLE_LAND))
+    return cases
 
 
 def full_width_cases() -> list[Case]:
@@ -213,6 +267,12 @@ def parse_args(argv: list[str]):
                         help="add the default full-width scene at the envelope's ends (minutes each)")
     parser.add_argument("--only", default=None, metavar="NAME;...",
                         help="run only these cases: group:label or a group name, separated by ';'")
+    parser.add_argument("--random", type=int, default=0, metavar="N",
+                        help="instead of the lists: N cases sampled over the whole envelope at once "
+                        "(with --full-width: on the default full-width scene)")
+    parser.add_argument("--seed", type=int, default=1, help="the --random sample's seed")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="TABLE.KEY=VALUE",
+                        help="added to every case's overrides (e.g. numerics.h_wrap_exit=12.5 um)")
     parser.add_argument("--csv", default=None, help="write the table as CSV here")
     parser.add_argument("--strict", action="store_true", help="exit 3 if a case failed")
     own, petsc_args = split_petsc(argv)
@@ -220,17 +280,25 @@ def parse_args(argv: list[str]):
 
 
 def select(args) -> list[Case]:
-    cases = quick_cases() if args.quick else sweep_cases() + corner_cases()
-    if args.full_width:
-        cases += full_width_cases()
+    """The cases the arguments ask for, each with ``--set``'s overrides last."""
+    if args.random < 0:
+        raise SystemExit(f"error: --random {args.random}: the number of cases must be >= 0")
+    if args.random:
+        pool = cases = random_cases(args.random, args.seed, full_width=args.full_width)
+    else:
+        pool = sweep_cases() + corner_cases() + full_width_cases()
+        cases = quick_cases() if args.quick else sweep_cases() + corner_cases()
+        if args.full_width:
+            cases += full_width_cases()
     if args.only:
+        # a case by its name, its group, or its name up to a space ("random 2:#3")
         wanted = {w.strip() for w in args.only.split(";")}
-        cases = [c for c in sweep_cases() + corner_cases() + full_width_cases()
-                 if c.name in wanted or c.group in wanted]
+        cases = [c for c in pool if c.name in wanted or c.group in wanted
+                 or any(c.name.startswith(w + " ") for w in wanted)]
         if not cases:
             raise SystemExit(f"error: --only {args.only!r} names no case; cases are "
-                             + "; ".join(c.name for c in sweep_cases() + corner_cases() + full_width_cases()))
-    return cases
+                             + "; ".join(c.name for c in pool))
+    return [dataclasses.replace(c, overrides=c.overrides + tuple(args.overrides)) for c in cases]
 
 
 def main(argv=None) -> int:
@@ -243,14 +311,21 @@ def main(argv=None) -> int:
     say = print if comm.rank == 0 else (lambda *a, **k: None)
     try:
         check_solver_options(comm, petsc_args)
+        if args.overrides:
+            from solver.mesh import geometry_params
+            from solver.scene import load_scene
+            # a malformed or out-of-range --set: exit 2 here, not a failed row per case
+            geometry_params(load_scene(None, args.overrides))
         if args.csv:
             make_writable(Path(args.csv).resolve().parent, comm, "--csv's directory")
     except ValueError as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
     cases = select(args)
-    say(f"stress test: {len(cases)} cases on {comm.size} rank(s); base: {SINGLE_LAND.name} + "
-        + ", ".join(BASE))
+    base = f"{SINGLE_LAND.name} + " + ", ".join(BASE)
+    if all(c.scene is None for c in cases):
+        base = "the default full-width scene, output.fields=false"
+    say(f"stress test: {len(cases)} cases on {comm.size} rank(s); base: {base}")
     say("| " + " | ".join(COLUMNS) + " |")
     say("|" + "---|" * len(COLUMNS))
     rows = []
