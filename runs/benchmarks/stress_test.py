@@ -25,10 +25,9 @@ continuation steps, wall time, force-balance residual, traction ratio, flying he
 minimum land clearance. Exit status: 0 every case ran (failures included: they are results),
 2 bad arguments, 3 with ``--strict`` when a case failed. Recorded output:
 runs/recorded/stress_test.txt and .csv, with its later parts stress_test_part2, _rerun,
-_part3 to _part14 and the full-width ones (.txt, .csv, to _part15_full_width); stress_test_part14
-is the current record of the single-land table (rerun unchanged at the plateau rule of
-2026-12-22), stress_test_part15_full_width of the full-width ends, stress_test_part16 (.txt,
-.csv, and _full_width) of the film floor's cases.
+_part3 to _part17 and the full-width ones (.txt, .csv, to _part17_full_width);
+stress_test_part17 and stress_test_part17_full_width are the current record of the lists,
+stress_test_random (.txt, .csv) of ``--random``.
 """
 from __future__ import annotations
 
