@@ -342,31 +342,33 @@ def _destroy(vec) -> None:
         vec.destroy()
 
 
-def _finer_exit(exit_m: float) -> str:
-    """The compliance path's advice beside a stiffer P0. Its stop is often the wrap exit's
-    pressure spike rather than the soft contact (runs/recorded/stress_test_random.txt): halving
-    the exit cells took a single-land cell from 13.7 kPa to its goal of 590 Pa, a full width at
-    9.3 m/s from 100 kPa (no step at all) to its 30 kPa, another from 75 to 2.1 kPa of 140 Pa,
-    and the default full width at 100 Pa only from 32.7 to 21.7 kPa (the edge contact stops
-    it there)."""
+def _other_remedies(exit_m: float, floor_m: float) -> str:
+    """The compliance path's advice beside a stiffer P0, from the envelope sample (runs/recorded/
+    stress_test_random.txt). Its stop is often the wrap exit's pressure spike rather than the
+    soft contact: halving the exit cells took a single-land cell from 13.7 kPa to its goal of
+    590 Pa, a full width at 9.3 m/s from 100 kPa (no step at all) to its 30 kPa, another from
+    75 to 2.1 kPa of 140 Pa, and the default full width at 100 Pa only from 32.7 to 21.7 kPa
+    (the edge contact stops it there). On a 55 um land at 1 m/s it is the floored film where the
+    tape rests on the asperities: 45.5 kPa of 35 kPa at 10 nm, converged at 40 nm."""
     return (f", or a finer wrap exit (numerics.h_wrap_exit: this mesh's exit cells are "
             f"{exit_m * 1e6:g} um), where the exit's pressure spike can stop the path before the "
-            f"soft contact does")
+            f"soft contact does, or a larger air.film_floor (now {floor_m * 1e9:g} nm), where the "
+            f"tape rests on the asperities (it moves the figures there: README, Film floor)")
 
 
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa] (_descend, steps of up to
     COMPLIANCE_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
-    exit_m = wrap_exit_size(problem.scene)
+    remedies = _other_remedies(wrap_exit_size(problem.scene), problem.scene.air.film_floor)
 
     def out_of_reach(done, err):
         # err's own advice (a finer mesh) does not hold here (finer land edges stop the path
-        # sooner): its diagnosis, and the finer exit alone
+        # sooner): its diagnosis, and the finer exit and the larger floor alone
         return (f"compliance continuation at full speed stopped at P0 = {done:.4g} Pa of {goal:.4g} "
                 f"Pa: {err.diagnosis} Softer asperities than P0 = {done:.4g} Pa are out of reach of "
                 f"this scene on this mesh (on the full width the outermost lands' edge contact, where "
                 f"the air film sits at its floor, stops the path, and finer land edges stop it "
-                f"sooner: README, stress test). Use a stiffer contact.compliance{_finer_exit(exit_m)} "
+                f"sooner: README, stress test). Use a stiffer contact.compliance{remedies} "
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
     return _descend(problem, solver, problem.set_compliance, STIFF_COMPLIANCE, goal, COMPLIANCE_RATIO,
                     lambda value: f"P0 = {value:.4g} Pa", out_of_reach, rejected, final)

@@ -154,13 +154,28 @@ def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_a_finer_exit_
     from solver.nonlinear import OutOfReach
     scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT])
     with pytest.raises(OutOfReach, match=r"(?s)stopped at P0 = .*finer wrap exit \(numerics.h_wrap_exit: "
-                                          r"this mesh's exit cells are 50 um"):
+                                          r"this mesh's exit cells are 50 um.*larger air.film_floor "
+                                          r"\(now 10 nm\)"):
         solve_steady(scene, MPI.COMM_WORLD)
     scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT,
                                                  "numerics.h_wrap_exit=25 um"])
     figures = summary(solve_steady(scene, MPI.COMM_WORLD))
     assert figures["converged"] and figures["force_balance_residual"] < 1e-6
     assert 0.0 < figures["traction_ratio"] < 1e-2 and 0.1e-6 < figures["flying_height_m"] < 1e-6
+
+
+@pytest.mark.slow
+def test_compliance_path_stopped_by_the_floored_film_converges_with_a_larger_floor():
+    """The envelope sample's seed 5, case 10: a 55 um land at 1 m/s stops at 45.5 kPa of 35 kPa
+    at the 10 nm film floor (a finer exit does not help); at 40 nm, the message's third remedy,
+    it converges."""
+    land = ("roller.land_width=55 um", "roller.groove_width=665 um", "operation.tape_speed=1 m/s",
+            "operation.tension=0.56 N", "tape.thickness=5.6 um", "numerics.h_land_edge=7.9 um",
+            "contact.compliance=35000 Pa", "air.slip=ambient")
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *land, "air.film_floor=40 nm"])
+    figures = summary(solve_steady(scene, MPI.COMM_WORLD))
+    assert figures["converged"] and figures["force_balance_residual"] < 1e-6
+    assert 0.3 < figures["traction_ratio"] < 0.6
 
 
 def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypatch):
