@@ -47,6 +47,12 @@ def _quadrature_degrees(form) -> dict:
     data = compute_form_data(form, do_apply_function_pullbacks=False, do_apply_integral_scaling=True,
                              do_apply_geometry_lowering=False, do_apply_default_restrictions=False,
                              do_apply_restrictions=False, do_estimate_degrees=True)
+    return _estimated_degrees(data)
+
+
+def _estimated_degrees(data) -> dict:
+    """{(integral type, subdomain id): UFL's estimated degree} of the integrals of a form's
+    ``data`` (compute_form_data) that set no quadrature degree."""
     degrees = {}
     for group in data.integral_data:
         for integral in group.integrals:

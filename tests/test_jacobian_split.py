@@ -10,7 +10,7 @@ from mpi4py import MPI
 from solver import compat
 from solver.mesh import build_domain, geometry_params
 from solver.nonlinear import SteadySolver
-from solver.problem import TapeProblem, _group_key, _quadrature_degrees
+from solver.problem import TapeProblem, _estimated_degrees, _quadrature_degrees
 from solver.scene import load_scene
 
 
@@ -46,10 +46,7 @@ def _ffcx_degrees(form) -> dict:
     data = compute_form_data(form, do_apply_function_pullbacks=True, do_apply_integral_scaling=True,
                              do_apply_geometry_lowering=True, do_apply_restrictions=True,
                              do_estimate_degrees=True)
-    return {_group_key(group.integral_type, group.subdomain_id):
-            integral.metadata()["estimated_polynomial_degree"]
-            for group in data.integral_data for integral in group.integrals
-            if integral.metadata().get("quadrature_degree") is None}
+    return _estimated_degrees(data)
 
 
 @pytest.mark.parametrize("extra", [[], ["operation.tape_speed=0 m/s"], ["numerics.degree=3"],

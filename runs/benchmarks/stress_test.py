@@ -161,8 +161,8 @@ def random_cases(n: int, seed: int, full_width: bool = False) -> list[Case]:
         land = 5.0 * round(v["pitch_um"] * v["land_groove_ratio"] / (1 + v["land_groove_ratio"]) / 5.0)
         groove = 5.0 * round(v["pitch_um"] / 5.0) - land
         speed, tension = round(v["tape_speed"], 1), float(f"{v['tension']:.2g}")
-        # the land-edge cell at most half the narrower of land and groove (geometry.params)
         thickness = round(v["thickness_um"], 1)
+        # the land-edge cell at most half the narrower of land and groove (geometry.params)
         h = min(float(f"{v['h_land_edge_um']:.2g}"), 0.5 * min(land, groove))
         compliance = float(f"{v['compliance']:.2g}")
         label = (f"#{i} ({land:g}, {groove:g}) um, {speed:g} m/s, {tension:g} N, {thickness:g} um, "
