@@ -257,6 +257,10 @@ def report(figures: dict, out_dir: Path, say) -> None:
         f"({s.get('reused_jacobians', 0)} reusing a factorisation), "
         f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "
         f"{s['wall_time_s']:.1f} s")
+    if s.get("exit_refinements"):
+        say(f"note: solved after {s['exit_refinements']} wrap-exit refinement(s) "
+            f"(numerics.exit_refinements): the summary's scene has numerics.h_wrap_exit = "
+            f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um")
     say(f"traction ratio {figures['traction_ratio']:.4f}, flying height "
         f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
         f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "

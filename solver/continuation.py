@@ -231,7 +231,8 @@ def _speed(problem, solver, scene, start: float = 0.0, rejected: list | None = N
                     f"{exit_um:g} um: at high speed and low tension the exit's pressure spike stops "
                     f"the ramp; the full width at 10 m/s and 0.1 N converges with 12.5 um and stalls "
                     f"with 25 um), a finer mesh at the land edges (numerics.h_land_edge) and the "
-                    f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why) from None
+                    f"wrap lines, or -{solver.prefix}snes_monitor to watch it.", why,
+                    finer_exit=True) from None
             continue
         _forget(before)
         before = None
@@ -371,7 +372,8 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
                 f"sooner: README, stress test). Use a stiffer contact.compliance{remedies} "
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
     return _descend(problem, solver, problem.set_compliance, STIFF_COMPLIANCE, goal, COMPLIANCE_RATIO,
-                    lambda value: f"P0 = {value:.4g} Pa", out_of_reach, rejected, final)
+                    lambda value: f"P0 = {value:.4g} Pa", out_of_reach, rejected, final,
+                    finer_exit=True)
 
 
 def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
@@ -389,13 +391,13 @@ def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = 
 
 
 def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: float, label,
-             out_of_reach, rejected: list, final: bool) -> list[SolveInfo]:
+             out_of_reach, rejected: list, final: bool, finer_exit: bool = False) -> list[SolveInfo]:
     """At full speed, a parameter (``set_value``) from ``start``, where the speed path ran, down to
     ``goal`` geometrically: steps of up to ``max_ratio``, a failed one (or one below vacuum) undone
     and retried with the square root of the ratio it tried; predicted in the parameter's logarithm
     like the speed path's steps (_step). ``label(value)`` names a step; a path that cannot go on
-    raises OutOfReach with ``out_of_reach(done, err)``. ``final`` False: the state at the goal is
-    solved to STEP_RTOL too."""
+    raises OutOfReach with ``out_of_reach(done, err)`` (and ``finer_exit``, SolverError's).
+    ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = start, max_ratio, []
     tangent = solver.tangent(set_value, done)  # at full speed, just converged
@@ -409,7 +411,7 @@ def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: f
         except SolverError as err:
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
-                raise OutOfReach(out_of_reach(done, err)) from None
+                raise OutOfReach(out_of_reach(done, err), finer_exit=finer_exit) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target
@@ -452,7 +454,7 @@ def check_pressure(problem) -> None:
         near = 0.1 * (t.wrap_end - t.wrap_start)
         where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
-        raise BelowVacuum(
+        message = (
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
             f"{y * 1e3:.4g}) mm{where}: not a physical state (an unresolved pressure spike). Refine "
             f"the mesh along x there (numerics.h_wrap_exit = {wrap_exit_size(problem.scene) * 1e6:g} "
@@ -460,3 +462,4 @@ def check_pressure(problem) -> None:
             f"raise the tension. Past a land where the tape rests on the asperities the suction "
             f"is set by the film floor (air.film_floor = {problem.scene.air.film_floor * 1e9:g} nm "
             f"now): a larger one lifts it, a change of the model (README, Film floor).")
+        raise BelowVacuum(message, finer_exit=where == " at the wrap exit")

@@ -113,11 +113,14 @@ class SolverError(RuntimeError):
     """A nonlinear solve that did not converge (the message says why and what to try).
 
     ``diagnosis`` is the why alone, for a caller that gives its own advice (default: the
-    whole message)."""
+    whole message). ``finer_exit``: a failure that finer wrap-exit cells have been seen to cure
+    (the speed and compliance paths' give-ups, a state below vacuum at the wrap exit), which
+    solver.pipeline.solve_steady retries on a mesh with them (numerics.exit_refinements)."""
 
-    def __init__(self, message: str, diagnosis: str | None = None):
+    def __init__(self, message: str, diagnosis: str | None = None, finer_exit: bool = False):
         super().__init__(message)
         self.diagnosis = message if diagnosis is None else diagnosis
+        self.finer_exit = finer_exit
 
 
 class OutOfReach(SolverError):

@@ -273,6 +273,10 @@ class Numerics(_Params):
                                "factorisation while each cuts it by 10 (solver.nonlinear, "
                                "REUSE_KEEP; in a transient run within each time step); 0: a "
                                "new Jacobian at every step")
+    exit_refinements: int = _int(1, ge=0, le=3, doc="a steady solve whose speed or compliance "
+                                 "path gives up (or ends below vacuum at the wrap exit) is solved "
+                                 "again from rest on a mesh with half the wrap exit's cells, up to "
+                                 "this many times (solver.pipeline.solve_steady); 0: never")
     rigid_vi: bool = _flag(False, "rigid contact: finish the penalty continuation with the SNES VI "
                                   "(exact h >= 0 at the nodes; may cycle on contact patches)")
 
@@ -503,9 +507,9 @@ class Scene:
 # unset (None means the behaviour from before they existed), so those tables still resume.
 LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"),
                   ("numerics", "growth_x"))
-# How the steady state is reached, not which state it is (the same to solver tolerance): never
-# part of a scene's identity.
-SOLVER_PATH = (("numerics", "coarse_mesh"),)
+# How the steady state is reached, not which state it is (the same to solver tolerance; an exit
+# refinement only solves a scene that fails without it): never part of a scene's identity.
+SOLVER_PATH = (("numerics", "coarse_mesh"), ("numerics", "exit_refinements"))
 
 
 def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:

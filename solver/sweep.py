@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from solver import continuation
+from solver import continuation, pipeline
 from solver.mesh import MeshError, build_domain, geometry_params
 from solver.mpi_main import on_root
 from solver.nonlinear import SolverError
@@ -207,11 +207,25 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
             row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, note)
         except SolverError as err:
             previous = 0.0  # the next speed starts from rest
-            row = _row(case, None, warm, None, None, str(err))
+            row = _finer_exit_row(case, scene, comm, err, warm)
         row.update(scene_id=sweep.scene_id, run_id=run_id, ranks=comm.size, sub_communicator=sub_index,
                    wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
         rows.append(row)
     return rows
+
+
+def _finer_exit_row(case: Case, scene: Scene, comm, failed: SolverError, warm: bool) -> dict:
+    """The row of a case whose solve failed with ``failed``: solved again from rest with finer
+    wrap-exit cells on a mesh of its own where that cures the failure (numerics.exit_refinements,
+    solver.pipeline.solve_finer_exit), else the failure's row."""
+    try:
+        result = pipeline.solve_finer_exit(scene, comm, failed)
+    except SolverError as err:
+        return _row(case, None, warm, None, None, str(err))
+    note = (f"solved from rest on a mesh of its own after {result.exit_refinements} wrap-exit "
+            f"refinement(s): {result.scene.numerics.h_wrap_exit * 1e6:g} um exit cells")
+    return _row(case, summary(result), False, result.info.newton_iterations,
+                result.info.continuation_steps, note)
 
 
 def _mesh(scene: Scene, comm):

@@ -147,21 +147,31 @@ RANDOM_SOFT = ("roller.land_width=120 um", "roller.groove_width=530 um", "operat
 
 
 @pytest.mark.slow
-def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_a_finer_exit_converges():
+def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_an_exit_refinement_converges():
     """Regression: with this scene file's 50 um wrap exit the compliance path stops at 13.7 kPa
     of 590 Pa, and the message named only a stiffer compliance; it now names a finer wrap exit
-    too, and with 25 um exit cells the scene converges."""
+    too. By default (numerics.exit_refinements = 1) the solve goes again from rest with 25 um
+    exit cells and converges, to the state of a scene that asks for 25 um itself."""
     from solver.nonlinear import OutOfReach
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT])
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT, "numerics.exit_refinements=0"])
     with pytest.raises(OutOfReach, match=r"(?s)stopped at P0 = .*finer wrap exit \(numerics.h_wrap_exit: "
                                           r"this mesh's exit cells are 50 um.*larger air.film_floor "
-                                          r"\(now 10 nm\)"):
+                                          r"\(now 10 nm\)") as err:
         solve_steady(scene, MPI.COMM_WORLD)
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT,
-                                                 "numerics.h_wrap_exit=25 um"])
-    figures = summary(solve_steady(scene, MPI.COMM_WORLD))
-    assert figures["converged"] and figures["force_balance_residual"] < 1e-6
-    assert 0.0 < figures["traction_ratio"] < 1e-2 and 0.1e-6 < figures["flying_height_m"] < 1e-6
+    assert err.value.finer_exit and "tries before" not in str(err.value)
+    refined = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT]),
+                                   MPI.COMM_WORLD))
+    assert refined["converged"] and refined["solver"]["exit_refinements"] == 1
+    assert refined["scene"]["numerics"]["h_wrap_exit"] == pytest.approx(25e-6, rel=1e-12)
+    assert refined["mesh"]["h_wrap_exit_m"] == pytest.approx(25e-6, rel=1e-12)
+    assert refined["force_balance_residual"] < 1e-6
+    assert 0.0 < refined["traction_ratio"] < 1e-2 and 0.1e-6 < refined["flying_height_m"] < 1e-6
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT, "numerics.h_wrap_exit=25 um"])
+    asked = summary(solve_steady(scene, MPI.COMM_WORLD))
+    assert asked["solver"]["exit_refinements"] == 0
+    for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m", "air_overpressure_max_over_bwp"):
+        assert refined[key] == pytest.approx(asked[key], rel=1e-9, abs=1e-15), key
+    assert refined["solver"]["newton_iterations"] == asked["solver"]["newton_iterations"]
 
 
 @pytest.mark.slow
@@ -316,6 +326,7 @@ def test_path_at_full_speed_that_gives_up_names_the_region_out_of_reach(path, ov
         descend(problem, solver, goal, [])
     assert solver.tries > 3  # retried closer before giving up
     assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for these paths
+    assert err.value.finer_exit == (path == "compliance")  # what solve_steady retries finer
     diff = compat.petsc_vec(problem.u).copy()
     diff.axpy(-1.0, before)
     assert diff.norm() == 0.0
@@ -336,6 +347,7 @@ def test_speed_path_that_gives_up_names_the_wrap_exit():
                        rf"a finer wrap exit, numerics\.h_wrap_exit = {half:g} um") as err:
         continuation._speed(problem, _FailingSolver(), scene, rejected=[])
     assert "Try a finer mesh" not in str(err.value)  # the step's own advice is replaced
+    assert err.value.finer_exit
 
 
 @pytest.mark.parametrize("stall", [True, False], ids=["stall test on", "stall test off"])
@@ -477,3 +489,33 @@ def test_speed_path_never_retries_the_same_capped_target():
     assert tried[-1] == (1.0, True)
     assert len(rejected) == sum(not ok for _, ok in tried)
     assert not any(a == b and not a[1] for a, b in zip(tried, tried[1:]))
+
+
+@pytest.mark.parametrize("refinements", [0, 1, 2])
+@pytest.mark.parametrize("finer_exit", [True, False], ids=["exit-bound", "other"])
+def test_a_failure_that_a_finer_exit_cures_is_solved_again_with_half_the_exit(monkeypatch, refinements,
+                                                                              finer_exit):
+    """solve_steady's retry (numerics.exit_refinements): a try whose SolverError says a finer
+    wrap exit cures it (finer_exit) is solved again with the exit's cells halved, up to the
+    setting's count; any other failure is raised at once. The last error says what the tries
+    before it met, and keeps its type and flag."""
+    from solver import pipeline
+    from solver.mesh import wrap_exit_size
+    from solver.nonlinear import OutOfReach
+    sizes = []
+
+    def failing(scene, comm, start, spent):
+        sizes.append(wrap_exit_size(scene))
+        raise OutOfReach(f"path stopped at {len(sizes)}. Try something.", finer_exit=finer_exit)
+    monkeypatch.setattr(pipeline, "_solve_on_mesh", failing)
+    scene = load_scene(stress_test.SINGLE_LAND, [f"numerics.exit_refinements={refinements}"])
+    with pytest.raises(OutOfReach) as err:
+        pipeline.solve_steady(scene, MPI.COMM_WORLD)
+    tries = 1 + refinements if finer_exit else 1
+    first = wrap_exit_size(scene)
+    assert sizes == pytest.approx([first / 2**k for k in range(tries)], rel=1e-12)
+    assert err.value.finer_exit == finer_exit
+    assert str(err.value).startswith(f"path stopped at {tries}. Try something.")
+    for k in range(1, tries):
+        assert f"With {first / 2**(k - 1) * 1e6:g} um wrap-exit cells, path stopped at {k}." in str(err.value)
+    assert ("tries before" in str(err.value)) == (tries > 1)

@@ -4,6 +4,7 @@ A narrow tape (1.5 mm) on a coarse mesh keeps each case to seconds. These tests 
 MPI jobs, so they are skipped inside an MPI-launched pytest. Beside them, in-process: the
 problem's retarget from case to case, the Rice & Gans validity flag and the findings check.
 """
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -307,3 +308,43 @@ def test_a_case_that_cannot_be_meshed_is_a_failed_row_and_the_sweep_goes_on(tmp_
     assert rows[600e-6]["converged"] is False and "no mesh for this case" in rows[600e-6]["message"]
     assert "Could not mesh (test)" in rows[600e-6]["message"]
     assert rows[300e-6]["converged"] and result.failed == 1
+
+
+@pytest.mark.parametrize("refinements", [1, 0])
+def test_a_case_stopped_by_the_wrap_exit_is_solved_again_with_a_finer_one(tmp_path, monkeypatch, refinements):
+    """A case whose path gives up with a failure that finer wrap-exit cells cure (here made to,
+    at the sweep's own solve) is solved again from rest on a mesh of its own with half the exit's
+    cells (numerics.exit_refinements): the row has that solve's figures and says so; with
+    numerics.exit_refinements = 0 it is the failure's row, and the sweep goes on either way."""
+    from solver import sweep as sw
+    from solver.mesh import wrap_exit_size
+    from solver.nonlinear import SolverError
+    from solver.pipeline import solve_steady, summary
+    scene_file = str(ROOT / "runs" / "ch5_traction_map.toml")
+    cases = [sw.Case(300e-6, 600e-6, 0.5, 1.0), sw.Case(600e-6, 600e-6, 0.5, 1.0)]
+    overrides = [f"numerics.exit_refinements={refinements}"]
+    sweep = sw.load_sweep(scene_file, overrides, cases, 1, 1)
+    real = sw.solve_case
+
+    def stopped_at_the_exit(problem, scene, start_fraction):
+        if abs(scene.roller.land_width - 300e-6) < 1e-12:
+            raise SolverError("speed continuation stopped (test). Try a finer wrap exit.", finer_exit=True)
+        return real(problem, scene, start_fraction)
+    monkeypatch.setattr(sw, "solve_case", stopped_at_the_exit)
+    result = sw.drive(sweep, cases, tmp_path, say=lambda *a, **k: None)
+    rows = {r["land_width_m"]: r for r in result.rows}
+    assert rows[600e-6]["converged"]
+    row = rows[300e-6]
+    if refinements == 0:
+        assert not row["converged"] and row["message"].startswith("speed continuation stopped (test).")
+        return
+    half = wrap_exit_size(sweep.scene(cases[0])) / 2
+    assert row["converged"] and not row["warm_start"]
+    assert row["message"] == (f"solved from rest on a mesh of its own after 1 wrap-exit refinement(s): "
+                              f"{half * 1e6:g} um exit cells")
+    scene = sweep.scene(cases[0])
+    asked = dataclasses.replace(scene, numerics=dataclasses.replace(scene.numerics, h_wrap_exit=half))
+    direct = summary(solve_steady(asked, MPI.COMM_WORLD))
+    assert direct["solver"]["exit_refinements"] == 0
+    for key in FIGURES:
+        assert row[key] == pytest.approx(direct[key], rel=1e-9, abs=1e-15), key

@@ -236,6 +236,9 @@ def run_case(case: Case, comm) -> dict:
                traction_ratio=f"{figures['traction_ratio']:.5f}",
                flying_height_nm=f"{1e9 * figures['flying_height_m']:.1f}",
                min_land_clearance_nm=f"{1e9 * figures['min_land_clearance_m']:.1f}")
+    if s["exit_refinements"]:
+        row.update(message=f"after {s['exit_refinements']} wrap-exit refinement(s): "
+                           f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um exit cells")
     return row
 
 
