@@ -65,6 +65,14 @@ def test_only_picks_a_random_case_by_its_number_and_set_comes_last():
         stress_test.select(stress_test.parse_args(["--random", "5", "--only", "random 1:#9"])[0])
 
 
+@pytest.mark.parametrize("argv, message", [(["--random", "-1"], "--random -1: the number of cases must be >= 0"),
+                                           (["--random", "4", "--quick"], "--quick with --random 4")])
+def test_contradictory_or_negative_sample_arguments_are_refused_with_exit_2(capsys, argv, message):
+    with pytest.raises(SystemExit) as err:
+        stress_test.parse_args(argv)
+    assert err.value.code == 2 and message in capsys.readouterr().err
+
+
 def test_a_malformed_set_is_refused_before_any_case(capsys):
     """A bare 12.5 is 12.5 m: refused with the key named (on rank 0, which prints), exit 2."""
     assert stress_test.main(["--quick", "--set", "numerics.h_wrap_exit=12.5"]) == 2

@@ -278,13 +278,17 @@ def parse_args(argv: list[str]):
     parser.add_argument("--csv", default=None, help="write the table as CSV here")
     parser.add_argument("--strict", action="store_true", help="exit 3 if a case failed")
     own, petsc_args = split_petsc(argv)
-    return parser.parse_args(own), petsc_args
+    args = parser.parse_args(own)
+    if args.random < 0:
+        parser.error(f"--random {args.random}: the number of cases must be >= 0")
+    if args.random and args.quick:
+        parser.error(f"--quick with --random {args.random}: --quick picks cases of the table; "
+                     f"a sample has the N cases --random asks for (a small N is the quick one)")
+    return args, petsc_args
 
 
 def select(args) -> list[Case]:
     """The cases the arguments ask for, each with ``--set``'s overrides last."""
-    if args.random < 0:
-        raise SystemExit(f"error: --random {args.random}: the number of cases must be >= 0")
     if args.random:
         pool = cases = random_cases(args.random, args.seed, full_width=args.full_width)
     else:
