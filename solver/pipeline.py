@@ -95,9 +95,9 @@ def _after_tries(err: SolverError, tried: list) -> SolverError:
     """``err`` (the last try's), its message followed by what the tries before it met."""
     if not tried:
         return err
-    before = " ".join(f"With {size * 1e6:g} um wrap-exit cells, {why}" for size, why in tried)
+    before = "; ".join(f"with {size * 1e6:g} um wrap-exit cells, {why.rstrip('.')}" for size, why in tried)
     return type(err)(f"{err} The tries before it (numerics.exit_refinements = {len(tried)}): "
-                     f"{before}", err.diagnosis, finer_exit=err.finer_exit)
+                     f"{before}.", err.diagnosis, finer_exit=err.finer_exit)
 
 
 def _solve_on_mesh(scene: Scene, comm, start: float, spent: float) -> SteadyResult:

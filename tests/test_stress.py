@@ -525,5 +525,8 @@ def test_a_failure_that_a_finer_exit_cures_is_solved_again_with_half_the_exit(mo
     assert err.value.finer_exit == finer_exit
     assert str(err.value).startswith(f"path stopped at {tries}. Try something.")
     for k in range(1, tries):
-        assert f"With {first / 2**(k - 1) * 1e6:g} um wrap-exit cells, path stopped at {k}." in str(err.value)
+        assert f"with {first / 2**(k - 1) * 1e6:g} um wrap-exit cells, path stopped at {k}" in str(err.value)
     assert ("tries before" in str(err.value)) == (tries > 1)
+    if tries > 1:
+        assert str(err.value).endswith(f"(numerics.exit_refinements = {tries - 1}): " + "; ".join(
+            f"with {first / 2**k * 1e6:g} um wrap-exit cells, path stopped at {k + 1}" for k in range(tries - 1)) + ".")
