@@ -177,9 +177,10 @@ def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_an_exit_refin
     scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT, "numerics.h_wrap_exit=25 um"])
     asked = summary(solve_steady(scene, MPI.COMM_WORLD))
     assert asked["solver"]["exit_refinements"] == 0
+    # the same state to solver tolerance; not always the same Newton count (38 and 39 on 2 ranks on
+    # Debian 13: the halved 50 um and the scene's "25 um" differ in the last bit)
     for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m", "air_overpressure_max_over_bwp"):
-        assert refined[key] == pytest.approx(asked[key], rel=1e-9, abs=1e-15), key
-    assert refined["solver"]["newton_iterations"] == asked["solver"]["newton_iterations"]
+        assert refined[key] == pytest.approx(asked[key], rel=1e-7, abs=1e-15), key
 
 
 @pytest.mark.slow
