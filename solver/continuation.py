@@ -32,8 +32,8 @@ PLATEAU_ACCEPT = 1e-3    # ... and one that stalls 1000 times below its start is
 # (runs/recorded/stress_test_part3.txt).
 STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
-# Film floor [m] of the speed path when the scene's is thinner; below it the floor comes down at
-# full speed by at most FLOOR_RATIO a step. On the (250, 250) um full width at its 2 um mesh the
+# Film floor [m] of the speed path when the scene's is thinner (the default of
+# numerics.path_film_floor); below it the floor comes down at full speed by at most FLOOR_RATIO a step. On the (250, 250) um full width at its 2 um mesh the
 # speed path at 2.5 nm stalled at 0.16 of the speed (467 s); see docs/performance.md, "The film
 # floor's continuation", for what the path does there and on the default scene.
 FLOOR_START = 10e-9
@@ -55,7 +55,7 @@ FLOOR_RATIO = 2.0
 def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
     """Dry contact at rest, then (with air) up to the scene's speed; from rest, where the speed
     path runs at another P0 (soft asperities: STIFF_COMPLIANCE) or film floor (a thin one:
-    FLOOR_START), these then come down to the scene's at full speed.
+    numerics.path_film_floor, path_floor), these then come down to the scene's at full speed.
 
     ``start_fraction`` > 0 is a warm start: the problem's state is taken as converged at that
     fraction of the scene's speeds (e.g. the previous speed of a sweep over V, after
@@ -77,7 +77,7 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     if soft:
         problem.set_compliance(STIFF_COMPLIANCE)
     if thin:
-        problem.set_film_floor(FLOOR_START)
+        problem.set_film_floor(path_floor(scene))
     try:
         if start_fraction == 0.0:
             problem.set_speed(0.0)
@@ -111,18 +111,24 @@ def path_info(steps: list[SolveInfo], rejected: list[SolveInfo]) -> SolveInfo:
                      reused_jacobians=sum(s.reused_jacobians for s in tried))
 
 
+def path_floor(scene) -> float:
+    """The film floor [m] the speed and compliance paths run at where the scene's is thinner:
+    ``numerics.path_film_floor`` (default FLOOR_START)."""
+    return scene.numerics.path_film_floor
+
+
 def thin_floor(scene) -> bool:
-    """Whether the scene moves with a film floor below FLOOR_START: its path then runs at
-    FLOOR_START and takes the floor down at full speed (film_floor_path)."""
+    """Whether the scene moves with a film floor below path_floor: its path then runs at
+    path_floor and takes the floor down at full speed (film_floor_path)."""
     moving = scene.operation.tape_speed + scene.roller_speed > 0
-    return moving and scene.air.film_floor < FLOOR_START
+    return moving and scene.air.film_floor < path_floor(scene)
 
 
 def _start_settings(scene, soft: bool, thin: bool) -> str:
     """The settings the speed path runs under instead of the scene's, for its messages."""
     at = [f"P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's contact.compliance = "
           f"{scene.contact.compliance:g} Pa)"] if soft else []
-    at += [f"a film floor of {FLOOR_START * 1e9:g} nm (the start for the scene's air.film_floor = "
+    at += [f"a film floor of {path_floor(scene) * 1e9:g} nm (the start for the scene's air.film_floor = "
            f"{scene.air.film_floor * 1e9:g} nm)"] if thin else []
     return "".join(f" at {a}" if i == 0 else f" and {a}" for i, a in enumerate(at))
 
@@ -343,24 +349,33 @@ def _destroy(vec) -> None:
         vec.destroy()
 
 
-def _other_remedies(exit_m: float, floor_m: float) -> str:
+def _other_remedies(exit_m: float, floor_m: float, path_m: float) -> str:
     """The compliance path's advice beside a stiffer P0, from the envelope sample (runs/recorded/
     stress_test_random.txt). Its stop is often the wrap exit's pressure spike rather than the
     soft contact: halving the exit cells took a single-land cell from 13.7 kPa to its goal of
     590 Pa, a full width at 9.3 m/s from 100 kPa (no step at all) to its 30 kPa, another from
     75 to 2.1 kPa of 140 Pa, and the default full width at 100 Pa only from 32.7 to 21.7 kPa
     (the edge contact stops it there). On a 55 um land at 1 m/s it is the floored film where the
-    tape rests on the asperities: 45.5 kPa of 35 kPa at 10 nm, converged at 40 nm."""
+    tape rests on the asperities: 45.5 kPa of 35 kPa at 10 nm, converged at 40 nm. Or the paths
+    at a thicker floor that then comes down (numerics.path_film_floor): the default full width at
+    P0 = 100 Pa, which stops at 32.7 kPa, converges at a 40 nm floor from a 160 nm path (not from
+    a 40 nm one: 1166 Pa), and a 3 um tape at 7.1 m/s (P0 420 Pa) at its 10 nm from a 40 nm path
+    (tests/test_stress.py). Those are 4 and 16 times the larger of the two floors."""
+    thick = max(floor_m, path_m)
     return (f", or a finer wrap exit (numerics.h_wrap_exit: this mesh's exit cells are "
             f"{exit_m * 1e6:g} um), where the exit's pressure spike can stop the path before the "
             f"soft contact does, or a larger air.film_floor (now {floor_m * 1e9:g} nm), where the "
-            f"tape rests on the asperities (it moves the figures there: README, Film floor)")
+            f"tape rests on the asperities (it moves the figures there: README, Film floor), or "
+            f"run the paths at a thicker film floor that then comes down to the scene's at full "
+            f"speed (numerics.path_film_floor = {4 * thick * 1e9:g} to {16 * thick * 1e9:g} nm; "
+            f"now {path_m * 1e9:g} nm)")
 
 
 def _compliance(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa] (_descend, steps of up to
     COMPLIANCE_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
-    remedies = _other_remedies(wrap_exit_size(problem.scene), problem.scene.air.film_floor)
+    remedies = _other_remedies(wrap_exit_size(problem.scene), problem.scene.air.film_floor,
+                               path_floor(problem.scene))
 
     def out_of_reach(done, err):
         # err's own advice (a finer mesh) does not hold here (finer land edges stop the path
@@ -377,7 +392,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
 
 
 def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
-    """At full speed, the film floor from FLOOR_START down to ``goal`` [m] (_descend, steps of up
+    """At full speed, the film floor from path_floor (FLOOR_START by default) down to ``goal`` [m] (_descend, steps of up
     to FLOOR_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     def out_of_reach(done, err):
         return (f"film-floor continuation at full speed stopped at air.film_floor = {done * 1e9:.4g} "
@@ -386,7 +401,7 @@ def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = 
                 f"the floored film carries the flow past the contact spot, and the thinner it is the "
                 f"deeper the suction there (README, Film floor). Use a larger air.film_floor "
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
-    return _descend(problem, solver, problem.set_film_floor, FLOOR_START, goal, FLOOR_RATIO,
+    return _descend(problem, solver, problem.set_film_floor, path_floor(problem.scene), goal, FLOOR_RATIO,
                     lambda value: f"film floor = {value * 1e9:.4g} nm", out_of_reach, rejected, final)
 
 

@@ -273,6 +273,11 @@ class Numerics(_Params):
                                "factorisation while each cuts it by 10 (solver.nonlinear, "
                                "REUSE_KEEP; in a transient run within each time step); 0: a "
                                "new Jacobian at every step")
+    path_film_floor: float = _q(10e-9, "length", gt=0, le=MAX_FILM_FLOOR,
+                                doc="film floor the speed and compliance paths run at where "
+                                "air.film_floor is thinner; the floor then comes down to the "
+                                "scene's at full speed (solver.continuation). A thicker one can "
+                                "reach softer asperities: README, stress test")
     exit_refinements: int = _int(1, ge=0, le=3, doc="a steady solve whose speed or compliance "
                                  "path gives up (or ends below vacuum at the wrap exit) is solved "
                                  "again from rest on a mesh with half the wrap exit's cells, up to "
@@ -509,7 +514,8 @@ LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"),
                   ("numerics", "growth_x"))
 # How the steady state is reached, not which state it is (the same to solver tolerance; an exit
 # refinement only solves a scene that fails without it): never part of a scene's identity.
-SOLVER_PATH = (("numerics", "coarse_mesh"), ("numerics", "exit_refinements"))
+SOLVER_PATH = (("numerics", "coarse_mesh"), ("numerics", "exit_refinements"),
+               ("numerics", "path_film_floor"))
 
 
 def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:

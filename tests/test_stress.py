@@ -197,6 +197,29 @@ def test_compliance_path_stopped_by_the_floored_film_converges_with_a_larger_flo
     assert 0.3 < figures["traction_ratio"] < 0.6
 
 
+# runs/recorded/stress_test_random.txt, seed 8, case 11: a 3 um tape at 7.1 m/s on soft asperities
+RANDOM_THIN_SOFT = ("roller.land_width=490 um", "roller.groove_width=125 um", "operation.tape_speed=7.1 m/s",
+                    "operation.tension=0.7 N", "tape.thickness=3 um", "numerics.h_land_edge=12 um",
+                    "contact.compliance=420 Pa", "air.slip=ambient")
+
+
+@pytest.mark.slow
+def test_compliance_path_at_a_thicker_path_floor_reaches_the_scenes_floor():
+    """The third sample's seed 8, case 11: its compliance path at the 10 nm floor stops at 6.2 kPa
+    of 420 Pa (4.7 kPa with 25 um exit cells) and the message names numerics.path_film_floor; with
+    the paths at 40 nm, the floor then coming down at full speed, it converges at the scene's
+    10 nm (traction 0.1254, not the 0.1358 of a 40 nm floor)."""
+    from solver.nonlinear import OutOfReach
+    case = [*stress_test.BASE, *RANDOM_THIN_SOFT, "numerics.exit_refinements=0"]
+    with pytest.raises(OutOfReach, match=r"numerics\.path_film_floor = 40 to 160 nm; now 10 nm\)"):
+        solve_steady(load_scene(stress_test.SINGLE_LAND, case), MPI.COMM_WORLD)
+    figures = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*case, "numerics.path_film_floor=40 nm"]),
+                                   MPI.COMM_WORLD))
+    assert figures["converged"] and figures["scene"]["air"]["film_floor"] == pytest.approx(10e-9)
+    assert figures["force_balance_residual"] < 1e-6
+    assert figures["traction_ratio"] == pytest.approx(0.1254, abs=2e-3)
+
+
 def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypatch):
     """A compliance step that cannot converge: SolverError naming the P0 reached, and the
     problem's P0 back at the scene's value."""
@@ -220,18 +243,19 @@ def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypa
 
 @pytest.mark.slow
 @pytest.mark.parametrize("floor_nm", [5.0, 2.5])
-def test_thin_film_floor_comes_down_at_full_speed(monkeypatch, floor_nm):
-    """A film floor below solver.continuation.FLOOR_START: the speed path runs at FLOOR_START and
-    the floor comes down at full speed in halvings (one step per halving). Where the plain speed
-    path at the scene's floor also converges, both reach the same state to the solver tolerance,
-    and the floor is the scene's again afterwards."""
+def test_thin_film_floor_comes_down_at_full_speed(floor_nm):
+    """A film floor below numerics.path_film_floor (default solver.continuation.FLOOR_START): the
+    speed path runs at that floor and the floor comes down at full speed in halvings (one step
+    per halving). Where the plain speed path at the scene's floor also converges, both reach the
+    same state to the solver tolerance, and the floor is the scene's again afterwards."""
     from solver import continuation
+    from solver.scene import Numerics
+    assert Numerics().path_film_floor == continuation.FLOOR_START
     thin = [f"air.film_floor={floor_nm} nm"]
     _, via_floor = _solve(thin)
     halvings = round(math.log2(continuation.FLOOR_START / (floor_nm * 1e-9)))
     assert via_floor["converged"] and via_floor["solver"]["continuation_steps"] >= 1 + halvings
-    monkeypatch.setattr(continuation, "FLOOR_START", floor_nm * 1e-9)  # the plain speed path
-    _, direct = _solve(thin)
+    _, direct = _solve([*thin, f"numerics.path_film_floor={floor_nm} nm"])  # the plain speed path
     assert direct["solver"]["continuation_steps"] == via_floor["solver"]["continuation_steps"] - halvings
     for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m",
                 "air_overpressure_over_bwp_centre"):

@@ -185,6 +185,11 @@ def full_width_cases() -> list[Case]:
                                          "numerics.h_wrap_exit=12.5 um")),
         ("0.5 m/s, 1 N", ("operation.tape_speed=0.5 m/s", "operation.tension=1 N")),
         ("6 m/s, P0 100 Pa", ("contact.compliance=100 Pa",)),
+        # the tables' P0 at a 40 nm floor: out of reach with the paths at 40 nm, reached with
+        # them at a thicker floor that comes down to 40 nm at full speed
+        ("6 m/s, P0 100 Pa, film floor 40 nm", ("contact.compliance=100 Pa", "air.film_floor=40 nm")),
+        ("6 m/s, P0 100 Pa, film floor 40 nm from a 160 nm path",
+         ("contact.compliance=100 Pa", "air.film_floor=40 nm", "numerics.path_film_floor=160 nm")),
         # the tape's edges on a land, 150 um and 250 um of it under the tape (the default's
         # pattern puts 100 um there): the SUPG tau's kink stalled these until 2026-12-22
         ("edge on a land, offset 0", ("roller.pattern_offset=0 mm",)),
