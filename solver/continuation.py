@@ -77,7 +77,7 @@ def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> S
     if soft:
         problem.set_compliance(STIFF_COMPLIANCE)
     if thin:
-        problem.set_film_floor(path_floor(scene))
+        problem.set_film_floor(scene.numerics.path_film_floor)
     try:
         if start_fraction == 0.0:
             problem.set_speed(0.0)
@@ -111,24 +111,18 @@ def path_info(steps: list[SolveInfo], rejected: list[SolveInfo]) -> SolveInfo:
                      reused_jacobians=sum(s.reused_jacobians for s in tried))
 
 
-def path_floor(scene) -> float:
-    """The film floor [m] the speed and compliance paths run at where the scene's is thinner:
-    ``numerics.path_film_floor`` (default FLOOR_START)."""
-    return scene.numerics.path_film_floor
-
-
 def thin_floor(scene) -> bool:
-    """Whether the scene moves with a film floor below path_floor: its path then runs at
-    path_floor and takes the floor down at full speed (film_floor_path)."""
+    """Whether the scene moves with a film floor below numerics.path_film_floor: its path then
+    runs at that floor and takes the floor down at full speed (film_floor_path)."""
     moving = scene.operation.tape_speed + scene.roller_speed > 0
-    return moving and scene.air.film_floor < path_floor(scene)
+    return moving and scene.air.film_floor < scene.numerics.path_film_floor
 
 
 def _start_settings(scene, soft: bool, thin: bool) -> str:
     """The settings the speed path runs under instead of the scene's, for its messages."""
     at = [f"P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's contact.compliance = "
           f"{scene.contact.compliance:g} Pa)"] if soft else []
-    at += [f"a film floor of {path_floor(scene) * 1e9:g} nm (the start for the scene's air.film_floor = "
+    at += [f"a film floor of {scene.numerics.path_film_floor * 1e9:g} nm (the start for the scene's air.film_floor = "
            f"{scene.air.film_floor * 1e9:g} nm)"] if thin else []
     return "".join(f" at {a}" if i == 0 else f" and {a}" for i, a in enumerate(at))
 
@@ -375,7 +369,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
     """At full speed, P0 from STIFF_COMPLIANCE down to ``goal`` [Pa] (_descend, steps of up to
     COMPLIANCE_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     remedies = _other_remedies(wrap_exit_size(problem.scene), problem.scene.air.film_floor,
-                               path_floor(problem.scene))
+                               problem.scene.numerics.path_film_floor)
 
     def out_of_reach(done, err):
         # err's own advice (a finer mesh) does not hold here (finer land edges stop the path
@@ -392,7 +386,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
 
 
 def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
-    """At full speed, the film floor from path_floor (FLOOR_START by default) down to ``goal`` [m] (_descend, steps of up
+    """At full speed, the film floor from numerics.path_film_floor (FLOOR_START by default) down to ``goal`` [m] (_descend, steps of up
     to FLOOR_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     def out_of_reach(done, err):
         return (f"film-floor continuation at full speed stopped at air.film_floor = {done * 1e9:.4g} "
@@ -401,7 +395,7 @@ def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = 
                 f"the floored film carries the flow past the contact spot, and the thinner it is the "
                 f"deeper the suction there (README, Film floor). Use a larger air.film_floor "
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
-    return _descend(problem, solver, problem.set_film_floor, path_floor(problem.scene), goal, FLOOR_RATIO,
+    return _descend(problem, solver, problem.set_film_floor, problem.scene.numerics.path_film_floor, goal, FLOOR_RATIO,
                     lambda value: f"film floor = {value * 1e9:.4g} nm", out_of_reach, rejected, final)
 
 
@@ -467,7 +461,8 @@ def check_pressure(problem) -> None:
         x, y = low["point_m"]
         t = problem.domain.tags
         near = 0.1 * (t.wrap_end - t.wrap_start)
-        where = (" at the wrap exit" if abs(x - t.wrap_end) < near else
+        at_exit = abs(x - t.wrap_end) < near
+        where = (" at the wrap exit" if at_exit else
                  " at the wrap entry" if abs(x - t.wrap_start) < near else "")
         message = (
             f"the converged air pressure is {low['p_Pa']:.4g} Pa <= 0 at (x, y) = ({x * 1e3:.4g}, "
@@ -477,4 +472,4 @@ def check_pressure(problem) -> None:
             f"raise the tension. Past a land where the tape rests on the asperities the suction "
             f"is set by the film floor (air.film_floor = {problem.scene.air.film_floor * 1e9:g} nm "
             f"now): a larger one lifts it, a change of the model (README, Film floor).")
-        raise BelowVacuum(message, finer_exit=where == " at the wrap exit")
+        raise BelowVacuum(message, finer_exit=at_exit)

@@ -73,6 +73,15 @@ def solve_finer_exit(scene: Scene, comm, failed: SolverError, start: float | Non
     raise _after_tries(failed, tried)
 
 
+def exit_refinement_note(figures: dict) -> str:
+    """How a summary's solve was refined at the wrap exit ("" where it was not)."""
+    n = figures["solver"]["exit_refinements"]
+    if not n:
+        return ""
+    return (f"after {n} wrap-exit refinement(s): "
+            f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um exit cells")
+
+
 def _detached(err: SolverError) -> SolverError:
     """``err`` without its traceback and the exceptions it was raised in: their frames hold the
     failed try's mesh, problem and solvers, which then go before the next try."""

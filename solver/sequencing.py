@@ -140,7 +140,7 @@ def coarse_scene(scene: Scene) -> Scene | None:
     set) at least COARSE_GROWTH; in a moving scene whose doubled wrap exit cells would hold fewer
     than EXIT_CELLS per exit length, the exit's cells 1 / COARSE_EXIT_CELLS of it instead (never
     finer than the scene's own). None where that mesh is not valid (a size too coarse for the
-    pattern or the wrap). A film floor below continuation.path_floor is path_floor there."""
+    pattern or the wrap). A film floor below numerics.path_film_floor is that floor there."""
     n = scene.numerics
     overrides = scaled_sizes(n, COARSE_FACTOR)
     overrides.append(f"numerics.growth={max(n.growth, COARSE_GROWTH)!r}")
@@ -150,7 +150,7 @@ def coarse_scene(scene: Scene) -> Scene | None:
     if COARSE_FACTOR * exit_size * EXIT_CELLS > length > 0:
         overrides.append(f"numerics.h_wrap_exit={max(exit_size, length / COARSE_EXIT_CELLS)!r}")
     if continuation.thin_floor(scene):  # the floor comes down on the scene's mesh (_finish)
-        overrides.append(f"air.film_floor={continuation.path_floor(scene)!r}")
+        overrides.append(f"air.film_floor={scene.numerics.path_film_floor!r}")
     try:
         coarse = build_scene(scene.to_dict(), overrides)
         geometry_params(coarse)  # validates the sizes against the pattern and the wrap
@@ -251,15 +251,15 @@ def _sequenced(first: SolveInfo, last: SolveInfo, start: float) -> SolveInfo:
 
 def _finish(problem, scene: Scene) -> SolveInfo:
     """Newton on the scene's mesh at its full speed (the last penalty depth if rigid), then, with
-    a film floor below continuation.path_floor, the floor's path down to the scene's on this
-    mesh from path_floor, where the coarse mesh ran: on the (250, 250) um full width at 2.5 nm,
+    a film floor below numerics.path_film_floor, the floor's path down to the scene's on this
+    mesh from that floor, where the coarse mesh ran: on the (250, 250) um full width at 2.5 nm,
     Newton from the coarse mesh's state at 2.5 nm ran out of iterations (50, 181 s)."""
     if problem.rigid:
         problem.set_penalty_depth(PENALTY_DEPTHS[-1])
     problem.set_speed(1.0 if problem.with_air else 0.0)
     problem.set_compliance(scene.contact.compliance)
     thin = continuation.thin_floor(scene)
-    problem.set_film_floor(continuation.path_floor(scene) if thin else scene.air.film_floor)
+    problem.set_film_floor(scene.numerics.path_film_floor if thin else scene.air.film_floor)
     n = scene.numerics
     solver = SteadySolver(problem, rtol=n.rtol, max_it=n.max_it, reuse=n.jacobian_reuse)
     steps, rejected = [], []

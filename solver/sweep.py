@@ -30,12 +30,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from solver import continuation, pipeline
+from solver import continuation
 from solver.mesh import MeshError, build_domain, geometry_params
 from solver.mpi_main import on_root
 from solver.nonlinear import SolverError
 from solver.outdir import make_writable
-from solver.pipeline import SteadyResult, summary
+from solver.pipeline import SteadyResult, exit_refinement_note, solve_finer_exit, summary
 from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene, identity_values, read_scene_file
 from solver import metrics
@@ -219,13 +219,12 @@ def _finer_exit_row(case: Case, scene: Scene, comm, failed: SolverError, warm: b
     wrap-exit cells on a mesh of its own where that cures the failure (numerics.exit_refinements,
     solver.pipeline.solve_finer_exit), else the failure's row."""
     try:
-        result = pipeline.solve_finer_exit(scene, comm, failed)
+        result = solve_finer_exit(scene, comm, failed)
     except SolverError as err:
         return _row(case, None, warm, None, None, str(err))
-    note = (f"solved from rest on a mesh of its own after {result.exit_refinements} wrap-exit "
-            f"refinement(s): {result.scene.numerics.h_wrap_exit * 1e6:g} um exit cells")
-    return _row(case, summary(result), False, result.info.newton_iterations,
-                result.info.continuation_steps, note)
+    figures = summary(result)
+    return _row(case, figures, False, result.info.newton_iterations, result.info.continuation_steps,
+                f"solved from rest on a mesh of its own {exit_refinement_note(figures)}")
 
 
 def _mesh(scene: Scene, comm):
