@@ -261,6 +261,10 @@ def report(figures: dict, out_dir: Path, say) -> None:
         say(f"note: solved after {s['exit_refinements']} wrap-exit refinement(s) "
             f"(numerics.exit_refinements): the summary's scene has numerics.h_wrap_exit = "
             f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um")
+    if s.get("path_floor_retries"):
+        say(f"note: solved after {s['path_floor_retries']} path-floor retry(s) "
+            f"(numerics.path_floor_retries): the summary's scene has numerics.path_film_floor = "
+            f"{figures['scene']['numerics']['path_film_floor'] * 1e9:g} nm")
     say(f"traction ratio {figures['traction_ratio']:.4f}, flying height "
         f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
         f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "

@@ -382,7 +382,7 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
     return _descend(problem, solver, problem.set_compliance, STIFF_COMPLIANCE, goal, COMPLIANCE_RATIO,
                     lambda value: f"P0 = {value:.4g} Pa", out_of_reach, rejected, final,
-                    finer_exit=True)
+                    finer_exit=True, thicker_path=True)
 
 
 def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
@@ -400,12 +400,14 @@ def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = 
 
 
 def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: float, label,
-             out_of_reach, rejected: list, final: bool, finer_exit: bool = False) -> list[SolveInfo]:
+             out_of_reach, rejected: list, final: bool, finer_exit: bool = False,
+             thicker_path: bool = False) -> list[SolveInfo]:
     """At full speed, a parameter (``set_value``) from ``start``, where the speed path ran, down to
     ``goal`` geometrically: steps of up to ``max_ratio``, a failed one (or one below vacuum) undone
     and retried with the square root of the ratio it tried; predicted in the parameter's logarithm
     like the speed path's steps (_step). ``label(value)`` names a step; a path that cannot go on
-    raises OutOfReach with ``out_of_reach(done, err)`` (and ``finer_exit``, SolverError's).
+    raises OutOfReach with ``out_of_reach(done, err)`` (and ``finer_exit``, ``thicker_path``:
+    SolverError's).
     ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     state = compat.petsc_vec(problem.u).copy()
     done, ratio, steps = start, max_ratio, []
@@ -420,7 +422,8 @@ def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: f
         except SolverError as err:
             ratio = (done / target) ** 0.5  # the ratio tried (less than ``ratio`` at the goal)
             if ratio < 1.01:
-                raise OutOfReach(out_of_reach(done, err), finer_exit=finer_exit) from None
+                raise OutOfReach(out_of_reach(done, err), finer_exit=finer_exit,
+                                 thicker_path=thicker_path) from None
             continue
         compat.petsc_vec(problem.u).copy(state)
         done = target

@@ -115,12 +115,16 @@ class SolverError(RuntimeError):
     ``diagnosis`` is the why alone, for a caller that gives its own advice (default: the
     whole message). ``finer_exit``: a failure that finer wrap-exit cells have been seen to cure
     (the speed and compliance paths' give-ups, a state below vacuum at the wrap exit), which
-    solver.pipeline.solve_steady retries on a mesh with them (numerics.exit_refinements)."""
+    solver.pipeline.solve_steady retries on a mesh with them (numerics.exit_refinements).
+    ``thicker_path``: a failure that paths at a thicker film floor have been seen to cure (the
+    compliance path's give-up), retried so (numerics.path_floor_retries)."""
 
-    def __init__(self, message: str, diagnosis: str | None = None, finer_exit: bool = False):
+    def __init__(self, message: str, diagnosis: str | None = None, finer_exit: bool = False,
+                 thicker_path: bool = False):
         super().__init__(message)
         self.diagnosis = message if diagnosis is None else diagnosis
         self.finer_exit = finer_exit
+        self.thicker_path = thicker_path
 
 
 class OutOfReach(SolverError):

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import dataclasses
-import re
 import resource
 import time
 from dataclasses import dataclass
@@ -12,7 +11,7 @@ import numpy as np
 from dolfinx import fem
 from mpi4py import MPI
 
-from solver import compat, continuation, metrics, sequencing
+from solver import compat, continuation, metrics, retries, sequencing
 from solver.analytic import dry_contact
 from solver.mesh import Domain, build_domain, geometry_params, wrap_exit_size
 from solver.nonlinear import SolveInfo, SolverError, log
@@ -28,58 +27,45 @@ class SteadyResult:
     info: SolveInfo
     data: metrics.Owned
     wall_time_s: float
-    exit_refinements: int = 0  # times the wrap exit's cells were halved after a failed try
+    exit_refinements: int = 0    # times the wrap exit's cells were halved after a failed try
+    path_floor_retries: int = 0  # times the paths' film floor was thickened after a failed try
 
 
 def solve_steady(scene: Scene, comm) -> SteadyResult:
     """Mesh the scene, solve the steady problem and gather the nodal data (raises on failure).
-    A failure that finer wrap-exit cells cure is solved again with them (solve_finer_exit).
-    Both times are wall clock, the slowest rank's: ``info.wall_time_s`` the whole solve, on the
-    direct path as on the sequenced one (the solvers' set-up, the coarse mesh and its problem,
-    the tangents and any failed tries included), ``wall_time_s`` the mesh and problem as well;
-    the iteration counts are the last try's."""
+    A failure that finer wrap-exit cells or a thicker path cure is solved again with them
+    (solve_again). Both times are wall clock, the slowest rank's: ``info.wall_time_s`` the whole
+    solve, on the direct path as on the sequenced one (the solvers' set-up, the coarse mesh and
+    its problem, the tangents and any failed tries included), ``wall_time_s`` the mesh and problem
+    as well; the iteration counts are the last try's."""
     comm.Barrier()
     start = time.perf_counter()
     try:
         return _solve_on_mesh(scene, comm, start, spent=0.0)
     except SolverError as err:
         failed = _detached(err)
-    return solve_finer_exit(scene, comm, failed, start)
+    return solve_again(scene, comm, failed, start)
 
 
-def solve_finer_exit(scene: Scene, comm, failed: SolverError, start: float | None = None) -> SteadyResult:
-    """After ``failed``, the scene's SolverError: where finer wrap-exit cells cure it
-    (SolverError.finer_exit: the speed or compliance path stopped by the exit's pressure spike,
-    or a state below vacuum there), the scene solved again from rest on its mesh with half the
-    exit's cells, and so on up to ``numerics.exit_refinements`` times; the result's scene is
-    the one solved (numerics.h_wrap_exit set) and its ``exit_refinements`` the count. In the
-    envelope sample 8 of 11 failures converged with half the cells (runs/recorded/
-    stress_test_random.txt). Otherwise ``failed`` (the last try's) is raised, its message
-    followed by what the tries before it met. Times as solve_steady's, from ``start``."""
+def solve_again(scene: Scene, comm, failed: SolverError, start: float | None = None) -> SteadyResult:
+    """After ``failed``, the scene's SolverError: the scene solved again from rest with what cures
+    such a failure (solver.retries: half the wrap exit's cells, up to numerics.exit_refinements
+    times, then paths at a thicker film floor on its own mesh, up to numerics.path_floor_retries
+    times); the result's scene is the one solved (numerics.h_wrap_exit or path_film_floor set),
+    its ``exit_refinements`` and ``path_floor_retries`` the counts. Otherwise the last try's
+    failure is raised, its message followed by what the tries before it met. Times as
+    solve_steady's, from ``start``."""
     start = time.perf_counter() if start is None else start
-    tried = []  # (exit cell size [m], where and why) of each failed try
-    while failed.finer_exit and len(tried) < scene.numerics.exit_refinements:
-        tried.append((wrap_exit_size(scene), _first_sentence(str(failed))))
-        scene = _finer_exit(scene)
-        _say(comm, f"the steady solve with {tried[-1][0] * 1e6:g} um wrap-exit cells failed: "
-                   f"{tried[-1][1]} Solving again from rest with {wrap_exit_size(scene) * 1e6:g} um "
-                   f"(numerics.exit_refinements = {scene.numerics.exit_refinements}).")
+    tries = retries.Tries(scene, failed)
+    while (following := tries.next_scene()) is not None:
+        _say(comm, tries.announce())
         try:
-            result = _solve_on_mesh(scene, comm, start, spent=_slowest(comm, start))
+            result = _solve_on_mesh(following, comm, start, spent=_slowest(comm, start))
         except SolverError as err:
-            failed = _detached(err)
+            tries.failed(_detached(err))
             continue
-        return dataclasses.replace(result, exit_refinements=len(tried))
-    raise _after_tries(failed, tried)
-
-
-def exit_refinement_note(figures: dict) -> str:
-    """How a summary's solve was refined at the wrap exit ("" where it was not)."""
-    n = figures["solver"]["exit_refinements"]
-    if not n:
-        return ""
-    return (f"after {n} wrap-exit refinement(s): "
-            f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um exit cells")
+        return dataclasses.replace(result, exit_refinements=tries.exits, path_floor_retries=tries.paths)
+    raise tries.error()
 
 
 def _detached(err: SolverError) -> SolverError:
@@ -87,26 +73,6 @@ def _detached(err: SolverError) -> SolverError:
     failed try's mesh, problem and solvers, which then go before the next try."""
     err.__traceback__ = err.__context__ = err.__cause__ = None
     return err
-
-
-def _finer_exit(scene: Scene) -> Scene:
-    """The scene with half its wrap exit's cell size (numerics.h_wrap_exit)."""
-    numerics = dataclasses.replace(scene.numerics, h_wrap_exit=wrap_exit_size(scene) / 2)
-    return dataclasses.replace(scene, numerics=numerics)
-
-
-def _first_sentence(text: str) -> str:
-    """``text`` up to its first full stop before a capital letter (a failure's where and why)."""
-    return re.split(r"(?<=\.)\s+(?=[A-Z])", text, maxsplit=1)[0]
-
-
-def _after_tries(err: SolverError, tried: list) -> SolverError:
-    """``err`` (the last try's), its message followed by what the tries before it met."""
-    if not tried:
-        return err
-    before = "; ".join(f"with {size * 1e6:g} um wrap-exit cells, {why.rstrip('.')}" for size, why in tried)
-    return type(err)(f"{err} The tries before it (numerics.exit_refinements = {len(tried)}): "
-                     f"{before}.", err.diagnosis, finer_exit=err.finer_exit)
 
 
 def _solve_on_mesh(scene: Scene, comm, start: float, spent: float) -> SteadyResult:
@@ -253,6 +219,7 @@ def summary(result: SteadyResult) -> dict:
                    "coarse_mesh_newton_iterations": info.coarse_newton_iterations,
                    "reused_jacobians": info.reused_jacobians,
                    "exit_refinements": result.exit_refinements,
+                   "path_floor_retries": result.path_floor_retries,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
                    "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),

@@ -282,6 +282,12 @@ class Numerics(_Params):
                                  "path gives up (or ends below vacuum at the wrap exit) is solved "
                                  "again from rest on a mesh with half the wrap exit's cells, up to "
                                  "this many times (solver.pipeline.solve_steady); 0: never")
+    path_floor_retries: int = _int(1, ge=0, le=2, doc="a steady solve whose compliance path "
+                                   "gives up (after any exit refinements) is solved again from rest "
+                                   "on the scene's own mesh with the paths at a film floor 4 times "
+                                   "the larger of numerics.path_film_floor and air.film_floor, then "
+                                   "4 times that, up to this many times "
+                                   "(solver.pipeline.solve_steady); 0: never")
     rigid_vi: bool = _flag(False, "rigid contact: finish the penalty continuation with the SNES VI "
                                   "(exact h >= 0 at the nodes; may cycle on contact patches)")
 
@@ -513,9 +519,10 @@ class Scene:
 LATER_OPTIONAL = (("numerics", "h_wrap_exit"), ("numerics", "h_groove_edge"),
                   ("numerics", "growth_x"))
 # How the steady state is reached, not which state it is (the same to solver tolerance; an exit
-# refinement only solves a scene that fails without it): never part of a scene's identity.
+# refinement or a thicker path only solves a scene that fails without it): never part of a
+# scene's identity.
 SOLVER_PATH = (("numerics", "coarse_mesh"), ("numerics", "exit_refinements"),
-               ("numerics", "path_film_floor"))
+               ("numerics", "path_film_floor"), ("numerics", "path_floor_retries"))
 
 
 def identity_values(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:

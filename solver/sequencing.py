@@ -221,8 +221,8 @@ def solve(problem, scene: Scene, say=lambda text: None) -> SolveInfo:
         # the soft-asperity path on the full width: the finer mesh stops sooner (P0 = 100 Pa on
         # the default scene: 5.5 kPa on the coarse mesh, 54 kPa on the direct path)
         where = "the coarse mesh" if stage == "on its coarse mesh" else "the scene's mesh"
-        raise OutOfReach(f"on {where} of the mesh sequencing: {err}",
-                         finer_exit=err.finer_exit) from None
+        raise OutOfReach(f"on {where} of the mesh sequencing: {err}", finer_exit=err.finer_exit,
+                         thicker_path=err.thicker_path) from None
     except SolverError as err:
         failure = err.diagnosis  # the advice is for the direct path's failure, if it fails too
     else:

@@ -30,12 +30,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from solver import continuation
+from solver import continuation, retries
 from solver.mesh import MeshError, build_domain, geometry_params
 from solver.mpi_main import on_root
 from solver.nonlinear import SolverError
 from solver.outdir import make_writable
-from solver.pipeline import SteadyResult, exit_refinement_note, solve_finer_exit, summary
+from solver.pipeline import SteadyResult, solve_again, summary
 from solver.problem import TapeProblem
 from solver.scene import Scene, SceneError, build_scene, identity_values, read_scene_file
 from solver import metrics
@@ -215,16 +215,16 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
 
 
 def _finer_exit_row(case: Case, scene: Scene, comm, failed: SolverError, warm: bool) -> dict:
-    """The row of a case whose solve failed with ``failed``: solved again from rest with finer
-    wrap-exit cells on a mesh of its own where that cures the failure (numerics.exit_refinements,
-    solver.pipeline.solve_finer_exit), else the failure's row."""
+    """The row of a case whose solve failed with ``failed``: solved again from rest on a mesh of
+    its own with what cures the failure (finer wrap-exit cells, a thicker path: solver.retries,
+    solver.pipeline.solve_again), else the failure's row."""
     try:
-        result = solve_finer_exit(scene, comm, failed)
+        result = solve_again(scene, comm, failed)
     except SolverError as err:
         return _row(case, None, warm, None, None, str(err))
     figures = summary(result)
     return _row(case, figures, False, result.info.newton_iterations, result.info.continuation_steps,
-                f"solved from rest on a mesh of its own {exit_refinement_note(figures)}")
+                f"solved from rest on a mesh of its own {retries.note(figures)}")
 
 
 def _mesh(scene: Scene, comm):

@@ -161,7 +161,8 @@ def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_an_exit_refin
     too. By default (numerics.exit_refinements = 1) the solve goes again from rest with 25 um
     exit cells and converges, to the state of a scene that asks for 25 um itself."""
     from solver.nonlinear import OutOfReach
-    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT, "numerics.exit_refinements=0"])
+    scene = load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT, "numerics.exit_refinements=0",
+                                                "numerics.path_floor_retries=0"])
     with pytest.raises(OutOfReach, match=r"(?s)stopped at P0 = .*finer wrap exit \(numerics.h_wrap_exit: "
                                           r"this mesh's exit cells are 50 um.*larger air.film_floor "
                                           r"\(now 10 nm\)") as err:
@@ -208,16 +209,25 @@ def test_compliance_path_at_a_thicker_path_floor_reaches_the_scenes_floor():
     """The third sample's seed 8, case 11: its compliance path at the 10 nm floor stops at 6.2 kPa
     of 420 Pa (4.7 kPa with 25 um exit cells) and the message names numerics.path_film_floor; with
     the paths at 40 nm, the floor then coming down at full speed, it converges at the scene's
-    10 nm (traction 0.1254, not the 0.1358 of a 40 nm floor)."""
+    10 nm (traction 0.1254, not the 0.1358 of a 40 nm floor). By default (numerics.path_floor_retries
+    = 1) the failed solve is tried so by itself, to the state of a scene that asks for a 40 nm path."""
     from solver.nonlinear import OutOfReach
     case = [*stress_test.BASE, *RANDOM_THIN_SOFT, "numerics.exit_refinements=0"]
-    with pytest.raises(OutOfReach, match=r"numerics\.path_film_floor = 40 to 160 nm; now 10 nm\)"):
-        solve_steady(load_scene(stress_test.SINGLE_LAND, case), MPI.COMM_WORLD)
-    figures = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*case, "numerics.path_film_floor=40 nm"]),
-                                   MPI.COMM_WORLD))
-    assert figures["converged"] and figures["scene"]["air"]["film_floor"] == pytest.approx(10e-9)
-    assert figures["force_balance_residual"] < 1e-6
-    assert figures["traction_ratio"] == pytest.approx(0.1254, abs=2e-3)
+    with pytest.raises(OutOfReach, match=r"numerics\.path_film_floor = 40 to 160 nm; now 10 nm\)") as err:
+        solve_steady(load_scene(stress_test.SINGLE_LAND, [*case, "numerics.path_floor_retries=0"]), MPI.COMM_WORLD)
+    assert err.value.thicker_path and "tries before" not in str(err.value)
+    retried = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, case), MPI.COMM_WORLD))
+    assert retried["converged"] and retried["solver"]["path_floor_retries"] == 1
+    assert retried["solver"]["exit_refinements"] == 0
+    assert retried["scene"]["numerics"]["path_film_floor"] == pytest.approx(40e-9, rel=1e-12)
+    assert retried["scene"]["air"]["film_floor"] == pytest.approx(10e-9, rel=1e-12)
+    asked = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*case, "numerics.path_film_floor=40 nm"]),
+                                 MPI.COMM_WORLD))
+    assert asked["converged"] and asked["solver"]["path_floor_retries"] == 0
+    assert asked["force_balance_residual"] < 1e-6
+    assert asked["traction_ratio"] == pytest.approx(0.1254, abs=2e-3)
+    for key in ("traction_ratio", "flying_height_m", "min_land_clearance_m", "air_overpressure_max_over_bwp"):
+        assert retried[key] == pytest.approx(asked[key], rel=1e-7, abs=1e-15), key
 
 
 def test_compliance_continuation_failure_names_the_step_and_restores_p0(monkeypatch):
@@ -360,6 +370,7 @@ def test_path_at_full_speed_that_gives_up_names_the_region_out_of_reach(path, ov
     assert solver.tries > 3  # retried closer before giving up
     assert "finer mesh" not in str(err.value)  # the stall's advice does not hold for these paths
     assert err.value.finer_exit == (path == "compliance")  # what solve_steady retries finer
+    assert err.value.thicker_path == (path == "compliance")  # ... and with a thicker path
     diff = compat.petsc_vec(problem.u).copy()
     diff.axpy(-1.0, before)
     assert diff.norm() == 0.0
@@ -380,7 +391,7 @@ def test_speed_path_that_gives_up_names_the_wrap_exit():
                        rf"a finer wrap exit, numerics\.h_wrap_exit = {half:g} um") as err:
         continuation._speed(problem, _FailingSolver(), scene, rejected=[])
     assert "Try a finer mesh" not in str(err.value)  # the step's own advice is replaced
-    assert err.value.finer_exit
+    assert err.value.finer_exit and not err.value.thicker_path
 
 
 @pytest.mark.parametrize("stall", [True, False], ids=["stall test on", "stall test off"])
@@ -522,6 +533,74 @@ def test_speed_path_never_retries_the_same_capped_target():
     assert tried[-1] == (1.0, True)
     assert len(rejected) == sum(not ok for _, ok in tried)
     assert not any(a == b and not a[1] for a, b in zip(tried, tried[1:]))
+
+
+PATH_CURES = {"exit and path": (True, True), "path": (False, True), "exit": (True, False)}
+
+
+@pytest.mark.parametrize("retries", [0, 1, 2])
+@pytest.mark.parametrize("cures", PATH_CURES)
+def test_a_failure_that_a_thicker_path_cures_is_solved_again_with_one(monkeypatch, retries, cures):
+    """solve_steady's second cure (numerics.path_floor_retries): after the exit's refinements, a
+    failure on the scene's own mesh that says a thicker path cures it (thicker_path) is solved
+    again on that mesh with the paths' floor 4 times the larger of numerics.path_film_floor and
+    air.film_floor (20 nm here: 80 nm), then 4 times that, up to the setting's count. The last
+    error says what every try before it met, keys and settings, and keeps its type and flags."""
+    from solver import pipeline
+    from solver.mesh import wrap_exit_size
+    from solver.nonlinear import OutOfReach
+    finer_exit, thicker_path = PATH_CURES[cures]
+    tries = []
+
+    def failing(scene, comm, start, spent):
+        tries.append((wrap_exit_size(scene), scene.numerics.path_film_floor))
+        raise OutOfReach(f"path stopped at {len(tries)}. Try something.", finer_exit=finer_exit,
+                         thicker_path=thicker_path)
+    monkeypatch.setattr(pipeline, "_solve_on_mesh", failing)
+    scene = load_scene(stress_test.SINGLE_LAND, ["numerics.exit_refinements=1", f"numerics.path_floor_retries={retries}",
+                                                "air.film_floor=20 nm"])
+    with pytest.raises(OutOfReach) as err:
+        pipeline.solve_steady(scene, MPI.COMM_WORLD)
+    exit_um = wrap_exit_size(scene) * 1e6
+    expected = [(exit_um, 10.0)] + [(exit_um / 2, 10.0)] * finer_exit + [(exit_um, 80.0), (exit_um, 320.0)][:retries * thicker_path]
+    assert [(e * 1e6, p * 1e9) for e, p in tries] == pytest.approx(expected, rel=1e-12)
+    assert (err.value.finer_exit, err.value.thicker_path) == (finer_exit, thicker_path)
+    words = [f"with {e:g} um wrap-exit cells" + (f" and the paths' film floor at {p:g} nm" if p != 10.0 else "")
+             + f", path stopped at {k + 1}" for k, (e, p) in enumerate(expected[:-1])]
+    keys = [f"numerics.exit_refinements = {int(finer_exit)}"] * finer_exit
+    keys += [f"numerics.path_floor_retries = {retries * thicker_path}"] * (retries * thicker_path > 0)
+    assert str(err.value).startswith(f"path stopped at {len(expected)}. Try something.")
+    tail = f" The tries before it ({', '.join(keys)}): " + "; ".join(words) + "."
+    assert str(err.value).endswith(tail if words else "Try something.")
+
+
+@pytest.mark.parametrize("path_floor, tried", [("10 nm", [10e-9, 40e-9]), ("300 nm", [300e-9])])
+def test_a_thicker_path_is_tried_on_the_scenes_own_mesh_and_returned_with_its_count(monkeypatch, path_floor, tried):
+    """The thicker path's try that converges is the result, its scene the one solved (the scene's
+    own wrap exit, numerics.path_film_floor 40 nm) and its count 1; a path whose 4-fold floor
+    would pass the film floor's limit (1 um) is not tried."""
+    from solver import pipeline
+    from solver.mesh import wrap_exit_size
+    from solver.nonlinear import OutOfReach
+    paths = []
+
+    def fails_at_the_scenes_path(scene, comm, start, spent):
+        paths.append(scene.numerics.path_film_floor)
+        if len(paths) == 1:
+            raise OutOfReach("compliance path stopped (test).", thicker_path=True)
+        return pipeline.SteadyResult(scene, None, None, None, None, 1.0)
+    monkeypatch.setattr(pipeline, "_solve_on_mesh", fails_at_the_scenes_path)
+    scene = load_scene(stress_test.SINGLE_LAND, [f"numerics.path_film_floor={path_floor}"])
+    if len(tried) == 1:
+        with pytest.raises(OutOfReach, match=r"^compliance path stopped \(test\)\.$"):
+            pipeline.solve_steady(scene, MPI.COMM_WORLD)
+        assert paths == pytest.approx(tried, rel=1e-12)
+        return
+    result = pipeline.solve_steady(scene, MPI.COMM_WORLD)
+    assert paths == pytest.approx(tried, rel=1e-12)
+    assert (result.exit_refinements, result.path_floor_retries) == (0, 1)
+    assert result.scene.numerics.path_film_floor == pytest.approx(40e-9, rel=1e-12)
+    assert wrap_exit_size(result.scene) == wrap_exit_size(scene)
 
 
 @pytest.mark.parametrize("refinements", [0, 1, 2])

@@ -310,41 +310,47 @@ def test_a_case_that_cannot_be_meshed_is_a_failed_row_and_the_sweep_goes_on(tmp_
     assert rows[300e-6]["converged"] and result.failed == 1
 
 
-@pytest.mark.parametrize("refinements", [1, 0])
-def test_a_case_stopped_by_the_wrap_exit_is_solved_again_with_a_finer_one(tmp_path, monkeypatch, refinements):
+@pytest.mark.parametrize("cure, retries", [("exit", 1), ("exit", 0), ("path", 1)])
+def test_a_failed_case_is_solved_again_with_what_cures_it(tmp_path, monkeypatch, cure, retries):
     """A case whose path gives up with a failure that finer wrap-exit cells cure (here made to,
     at the sweep's own solve) is solved again from rest on a mesh of its own with half the exit's
     cells (numerics.exit_refinements): the row has that solve's figures and says so; with
-    numerics.exit_refinements = 0 it is the failure's row, and the sweep goes on either way."""
+    numerics.exit_refinements = 0 it is the failure's row, and the sweep goes on either way. A
+    failure that a thicker path cures is solved again with the paths' floor at 40 nm
+    (numerics.path_floor_retries) the same way."""
     from solver import sweep as sw
     from solver.mesh import wrap_exit_size
     from solver.nonlinear import SolverError
     from solver.pipeline import solve_steady, summary
     scene_file = str(ROOT / "runs" / "ch5_traction_map.toml")
     cases = [sw.Case(300e-6, 600e-6, 0.5, 1.0), sw.Case(600e-6, 600e-6, 0.5, 1.0)]
-    overrides = [f"numerics.exit_refinements={refinements}"]
-    sweep = sw.load_sweep(scene_file, overrides, cases, 1, 1)
+    key = "exit_refinements" if cure == "exit" else "path_floor_retries"
+    sweep = sw.load_sweep(scene_file, [f"numerics.{key}={retries}"], cases, 1, 1)
     real = sw.solve_case
 
-    def stopped_at_the_exit(problem, scene, start_fraction):
+    def stopped(problem, scene, start_fraction):
         if abs(scene.roller.land_width - 300e-6) < 1e-12:
-            raise SolverError("speed continuation stopped (test). Try a finer wrap exit.", finer_exit=True)
+            raise SolverError("speed continuation stopped (test). Try a finer wrap exit.",
+                              finer_exit=cure == "exit", thicker_path=cure == "path")
         return real(problem, scene, start_fraction)
-    monkeypatch.setattr(sw, "solve_case", stopped_at_the_exit)
+    monkeypatch.setattr(sw, "solve_case", stopped)
     result = sw.drive(sweep, cases, tmp_path, say=lambda *a, **k: None)
     rows = {r["land_width_m"]: r for r in result.rows}
     assert rows[600e-6]["converged"]
     row = rows[300e-6]
-    if refinements == 0:
+    if retries == 0:
         assert not row["converged"] and row["message"].startswith("speed continuation stopped (test).")
         return
-    half = wrap_exit_size(sweep.scene(cases[0])) / 2
-    assert row["converged"] and not row["warm_start"]
-    assert row["message"] == (f"solved from rest on a mesh of its own after 1 wrap-exit refinement(s): "
-                              f"{half * 1e6:g} um exit cells")
     scene = sweep.scene(cases[0])
-    asked = dataclasses.replace(scene, numerics=dataclasses.replace(scene.numerics, h_wrap_exit=half))
+    if cure == "exit":
+        half = wrap_exit_size(scene) / 2
+        changed, note = {"h_wrap_exit": half}, f"after 1 wrap-exit refinement(s): {half * 1e6:g} um exit cells"
+    else:
+        changed, note = {"path_film_floor": 40e-9}, "after 1 path-floor retry(s): the paths' film floor at 40 nm"
+    assert row["converged"] and not row["warm_start"]
+    assert row["message"] == f"solved from rest on a mesh of its own {note}"
+    asked = dataclasses.replace(scene, numerics=dataclasses.replace(scene.numerics, **changed))
     direct = summary(solve_steady(asked, MPI.COMM_WORLD))
-    assert direct["solver"]["exit_refinements"] == 0
+    assert direct["solver"]["exit_refinements"] == direct["solver"]["path_floor_retries"] == 0
     for key in FIGURES:
         assert row[key] == pytest.approx(direct[key], rel=1e-9, abs=1e-15), key

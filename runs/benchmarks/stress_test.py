@@ -215,7 +215,8 @@ _REASON = re.compile(r"SNES reason (-?\d+) \((\w+)\)")
 def run_case(case: Case, comm) -> dict:
     """Solve one case from rest; a row with the figures, or the failure and its message."""
     from solver.nonlinear import SolverError
-    from solver.pipeline import exit_refinement_note, solve_steady, summary
+    from solver.pipeline import solve_steady, summary
+    from solver.retries import note
     from solver.scene import SceneError, load_scene
     row = dict(group=case.group, case=case.label, overrides="; ".join(case.overrides),
                scene="default full width" if case.scene is None else Path(case.scene).stem,
@@ -241,7 +242,7 @@ def run_case(case: Case, comm) -> dict:
                traction_ratio=f"{figures['traction_ratio']:.5f}",
                flying_height_nm=f"{1e9 * figures['flying_height_m']:.1f}",
                min_land_clearance_nm=f"{1e9 * figures['min_land_clearance_m']:.1f}")
-    row.update(message=exit_refinement_note(figures))
+    row.update(message=note(figures))
     return row
 
 
