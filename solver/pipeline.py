@@ -27,8 +27,9 @@ class SteadyResult:
     info: SolveInfo
     data: metrics.Owned
     wall_time_s: float
-    exit_refinements: int = 0    # times the wrap exit's cells were halved after a failed try
-    path_floor_retries: int = 0  # times the paths' film floor was thickened after a failed try
+    exit_refinements: int = 0    # halvings of the wrap exit's cells in the scene solved
+    path_floor_retries: int = 0  # thickenings of the paths' film floor in the scene solved
+    failed_tries: int = 0        # tries that failed before the one solved
 
 
 def solve_steady(scene: Scene, comm) -> SteadyResult:
@@ -52,7 +53,8 @@ def solve_again(scene: Scene, comm, failed: SolverError, start: float | None = N
     such a failure (solver.retries: half the wrap exit's cells, up to numerics.exit_refinements
     times, then paths at a thicker film floor on its own mesh, up to numerics.path_floor_retries
     times); the result's scene is the one solved (numerics.h_wrap_exit or path_film_floor set),
-    its ``exit_refinements`` and ``path_floor_retries`` the counts. Otherwise the last try's
+    its ``exit_refinements`` and ``path_floor_retries`` the halvings and thickenings in that scene
+    and ``failed_tries`` the tries before it. Otherwise the last try's
     failure is raised, its message followed by what the tries before it met. Times as
     solve_steady's, from ``start``."""
     start = time.perf_counter() if start is None else start
@@ -64,7 +66,8 @@ def solve_again(scene: Scene, comm, failed: SolverError, start: float | None = N
         except SolverError as err:
             tries.failed(_detached(err))
             continue
-        return dataclasses.replace(result, exit_refinements=tries.exits, path_floor_retries=tries.paths)
+        return dataclasses.replace(result, exit_refinements=tries.solved_exits,
+                                   path_floor_retries=tries.paths, failed_tries=len(tries.tried))
     raise tries.error()
 
 
@@ -220,6 +223,7 @@ def summary(result: SteadyResult) -> dict:
                    "reused_jacobians": info.reused_jacobians,
                    "exit_refinements": result.exit_refinements,
                    "path_floor_retries": result.path_floor_retries,
+                   "failed_tries": result.failed_tries,
                    "snes_reason": info.reason, "snes_reason_name": info.reason_name,
                    "solve_time_s": info.wall_time_s, "wall_time_s": result.wall_time_s,
                    "peak_rss_MB_max_rank": _peak_rss_mb(comm, MPI.MAX),

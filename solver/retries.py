@@ -52,6 +52,11 @@ class Tries:
         self.current = following
         return following
 
+    @property
+    def solved_exits(self) -> int:
+        """Halvings of the wrap exit in the scene tried last (0 on a thicker path's try)."""
+        return 0 if self.paths else self.exits
+
     def failed(self, err: SolverError) -> None:
         self.last = err
         if self.paths:

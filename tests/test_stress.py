@@ -171,6 +171,7 @@ def test_compliance_path_stopped_by_a_coarse_wrap_exit_says_so_and_an_exit_refin
     refined = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*stress_test.BASE, *RANDOM_SOFT]),
                                    MPI.COMM_WORLD))
     assert refined["converged"] and refined["solver"]["exit_refinements"] == 1
+    assert refined["solver"]["failed_tries"] == 1 and refined["solver"]["path_floor_retries"] == 0
     assert refined["scene"]["numerics"]["h_wrap_exit"] == pytest.approx(25e-6, rel=1e-12)
     assert refined["mesh"]["h_wrap_exit_m"] == pytest.approx(25e-6, rel=1e-12)
     assert refined["force_balance_residual"] < 1e-6
@@ -218,7 +219,7 @@ def test_compliance_path_at_a_thicker_path_floor_reaches_the_scenes_floor():
     assert err.value.thicker_path and "tries before" not in str(err.value)
     retried = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, case), MPI.COMM_WORLD))
     assert retried["converged"] and retried["solver"]["path_floor_retries"] == 1
-    assert retried["solver"]["exit_refinements"] == 0
+    assert retried["solver"]["exit_refinements"] == 0 and retried["solver"]["failed_tries"] == 1
     assert retried["scene"]["numerics"]["path_film_floor"] == pytest.approx(40e-9, rel=1e-12)
     assert retried["scene"]["air"]["film_floor"] == pytest.approx(10e-9, rel=1e-12)
     asked = summary(solve_steady(load_scene(stress_test.SINGLE_LAND, [*case, "numerics.path_film_floor=40 nm"]),
@@ -574,33 +575,37 @@ def test_a_failure_that_a_thicker_path_cures_is_solved_again_with_one(monkeypatc
     assert str(err.value).endswith(tail if words else "Try something.")
 
 
-@pytest.mark.parametrize("path_floor, tried", [("10 nm", [10e-9, 40e-9]), ("300 nm", [300e-9])])
+@pytest.mark.parametrize("path_floor, tried", [("10 nm", [10e-9, 10e-9, 40e-9]), ("300 nm", [300e-9, 300e-9])])
 def test_a_thicker_path_is_tried_on_the_scenes_own_mesh_and_returned_with_its_count(monkeypatch, path_floor, tried):
-    """The thicker path's try that converges is the result, its scene the one solved (the scene's
-    own wrap exit, numerics.path_film_floor 40 nm) and its count 1; a path whose 4-fold floor
-    would pass the film floor's limit (1 um) is not tried."""
+    """After the exit's refinement (which fails here too), the thicker path's try that converges
+    is the result: its scene the one solved (the scene's own wrap exit, numerics.path_film_floor
+    40 nm), 1 path-floor retry, 0 exit refinements in it, 2 failed tries before it. A path whose
+    4-fold floor would pass the film floor's limit (1 um) is not tried."""
     from solver import pipeline
     from solver.mesh import wrap_exit_size
     from solver.nonlinear import OutOfReach
-    paths = []
-
-    def fails_at_the_scenes_path(scene, comm, start, spent):
-        paths.append(scene.numerics.path_film_floor)
-        if len(paths) == 1:
-            raise OutOfReach("compliance path stopped (test).", thicker_path=True)
-        return pipeline.SteadyResult(scene, None, None, None, None, 1.0)
-    monkeypatch.setattr(pipeline, "_solve_on_mesh", fails_at_the_scenes_path)
     scene = load_scene(stress_test.SINGLE_LAND, [f"numerics.path_film_floor={path_floor}"])
-    if len(tried) == 1:
-        with pytest.raises(OutOfReach, match=r"^compliance path stopped \(test\)\.$"):
+    tries = []
+
+    def fails_at_the_scenes_path(following, comm, start, spent):
+        tries.append((wrap_exit_size(following), following.numerics.path_film_floor))
+        if following.numerics.path_film_floor == scene.numerics.path_film_floor:
+            raise OutOfReach("compliance path stopped (test).", finer_exit=True, thicker_path=True)
+        return pipeline.SteadyResult(following, None, None, None, None, 1.0)
+    monkeypatch.setattr(pipeline, "_solve_on_mesh", fails_at_the_scenes_path)
+    exits = [wrap_exit_size(scene), wrap_exit_size(scene) / 2, wrap_exit_size(scene)]
+    if len(tried) == 2:
+        with pytest.raises(OutOfReach, match=r"^compliance path stopped \(test\)\. The tries before it "
+                                             r"\(numerics\.exit_refinements = 1\): with 50 um"):
             pipeline.solve_steady(scene, MPI.COMM_WORLD)
-        assert paths == pytest.approx(tried, rel=1e-12)
+        assert tries == pytest.approx(list(zip(exits, tried)), rel=1e-12)
         return
     result = pipeline.solve_steady(scene, MPI.COMM_WORLD)
-    assert paths == pytest.approx(tried, rel=1e-12)
-    assert (result.exit_refinements, result.path_floor_retries) == (0, 1)
+    assert tries == pytest.approx(list(zip(exits, tried)), rel=1e-12)
+    assert (result.exit_refinements, result.path_floor_retries, result.failed_tries) == (0, 1, 2)
     assert result.scene.numerics.path_film_floor == pytest.approx(40e-9, rel=1e-12)
     assert wrap_exit_size(result.scene) == wrap_exit_size(scene)
+    assert result.scene.numerics.h_wrap_exit == scene.numerics.h_wrap_exit
 
 
 @pytest.mark.parametrize("refinements", [0, 1, 2])
