@@ -357,6 +357,11 @@ ERROR_CASES = {
            "transient.tension_schedule=0 ms: 1, 1 ms: 0.5"),
         "operation.tape_speed = 30 m/s", "t = 0.001 s", "0.5 of the tension", "28.3 m/s",
         "supercritical"),
+    # the steady solve's retries (solver.retries)
+    "four exit refinements": (*S("numerics.exit_refinements=4"), "numerics.exit_refinements = 4", "[0, 3]"),
+    "three path-floor retries": (*S("numerics.path_floor_retries=3"), "numerics.path_floor_retries = 3", "[0, 2]"),
+    "negative path-floor retries": (*S("numerics.path_floor_retries=-1"), "numerics.path_floor_retries", "[0, 2]"),
+    "path floor of microns": (*S("numerics.path_film_floor=2 um"), "numerics.path_film_floor", "<= 1e-06 m"),
     # a smooth roller has no pattern
     "pattern offset on a smooth roller": (*S("roller.grooved=false", "roller.pattern_offset=1 mm"),
                                           "roller.pattern_offset = 0.001 m", "smooth roller"),
