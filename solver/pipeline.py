@@ -54,9 +54,8 @@ def solve_again(scene: Scene, comm, failed: SolverError, start: float | None = N
     times, then paths at a thicker film floor on its own mesh, up to numerics.path_floor_retries
     times); the result's scene is the one solved (numerics.h_wrap_exit or path_film_floor set),
     its ``exit_refinements`` and ``path_floor_retries`` the halvings and thickenings in that scene
-    and ``failed_tries`` the tries before it. Otherwise the last try's
-    failure is raised, its message followed by what the tries before it met. Times as
-    solve_steady's, from ``start``."""
+    and ``failed_tries`` the tries before it. Otherwise the last try's failure is raised, its
+    message followed by what the tries before it met. Times as solve_steady's, from ``start``."""
     start = time.perf_counter() if start is None else start
     tries = retries.Tries(scene, failed)
     while (following := tries.next_scene()) is not None:

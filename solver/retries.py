@@ -4,13 +4,15 @@ Two cures, each seen to work in the envelope sample (runs/recorded/stress_test_r
 
 - finer wrap-exit cells (``SolverError.finer_exit``: the speed or compliance path stopped by the
   exit's pressure spike, or a state below vacuum there): the exit's cell size halved, up to
-  ``numerics.exit_refinements`` times; 8 of stop 39's 11 failures converged with half the cells;
+  ``numerics.exit_refinements`` times; 8 of the first samples' 11 failures converged with half
+  the cells;
 - paths at a thicker film floor (``SolverError.thicker_path``: the compliance path's give-up,
   where the floored film under a tape resting on soft asperities stops it): on the scene's own
   mesh, ``numerics.path_film_floor`` PATH_FLOOR_GROWTH times the larger of it and air.film_floor,
   up to ``numerics.path_floor_retries`` times; the floor then comes down to the scene's at full
   speed, so the state solved is the scene's. Tried after the exit's refinements, and only where
-  the try on the scene's own mesh (or the thicker path before) failed so.
+  the try on the scene's own mesh (or the thicker path before) failed so. The two are disjoint on
+  the cases measured: neither cures a failure the other cures (the .txt's top block).
 
 A scene that converges at its first try is never touched.
 """
