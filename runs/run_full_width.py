@@ -257,14 +257,10 @@ def report(figures: dict, out_dir: Path, say) -> None:
         f"({s.get('reused_jacobians', 0)} reusing a factorisation), "
         f"{figures['mesh']['dofs']['w']} dofs on {figures['mesh']['ranks']} rank(s), "
         f"{s['wall_time_s']:.1f} s")
-    if s.get("exit_refinements"):
-        say(f"note: solved after {s['exit_refinements']} wrap-exit refinement(s) "
-            f"(numerics.exit_refinements): the summary's scene has numerics.h_wrap_exit = "
-            f"{figures['scene']['numerics']['h_wrap_exit'] * 1e6:g} um")
-    if s.get("path_floor_retries"):
-        say(f"note: solved after {s['path_floor_retries']} path-floor retry(s) "
-            f"(numerics.path_floor_retries): the summary's scene has numerics.path_film_floor = "
-            f"{figures['scene']['numerics']['path_film_floor'] * 1e9:g} nm")
+    if s.get("exit_refinements") or s.get("path_floor_retries"):  # a steady solve's retries
+        from solver.retries import note
+        say(f"note: solved {note(figures)} (numerics.exit_refinements, numerics.path_floor_retries): "
+            f"the summary's scene has the numerics.h_wrap_exit and path_film_floor solved")
     say(f"traction ratio {figures['traction_ratio']:.4f}, flying height "
         f"{figures['flying_height_m'] * 1e9:.1f} nm, max contact pressure "
         f"{figures['contact_pressure_max_over_bwp']:.2f} BWP, force balance residual "

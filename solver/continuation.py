@@ -16,6 +16,7 @@ from typing import NamedTuple
 from solver import compat, metrics
 from solver.contact import PENALTY_DEPTHS
 from solver.mesh import wrap_exit_size
+from solver.retries import PATH_FLOOR_GROWTH  # the retry's step: the advice goes on from it
 from solver.nonlinear import (DRY_PREFIX, ON_PLATEAU, VI_PREFIX, OutOfReach, SolveInfo,
                               SolverError, SteadySolver, log)
 
@@ -33,8 +34,8 @@ PLATEAU_ACCEPT = 1e-3    # ... and one that stalls 1000 times below its start is
 STIFF_COMPLIANCE = 1e5
 COMPLIANCE_RATIO = 10.0  # largest P0 ratio between compliance steps
 # Film floor [m] of the speed path when the scene's is thinner (the default of
-# numerics.path_film_floor); below it the floor comes down at full speed by at most FLOOR_RATIO a step. On the (250, 250) um full width at its 2 um mesh the
-# speed path at 2.5 nm stalled at 0.16 of the speed (467 s); see docs/performance.md, "The film
+# numerics.path_film_floor); below it the floor comes down at full speed by at most FLOOR_RATIO a
+# step. On the (250, 250) um full width at its 2 um mesh the speed path at 2.5 nm stalled at 0.16 of the speed (467 s); see docs/performance.md, "The film
 # floor's continuation", for what the path does there and on the default scene.
 FLOOR_START = 10e-9
 FLOOR_RATIO = 2.0
@@ -55,7 +56,7 @@ FLOOR_RATIO = 2.0
 def solve(problem, scene, start_fraction: float = 0.0, loose: bool = False) -> SolveInfo:
     """Dry contact at rest, then (with air) up to the scene's speed; from rest, where the speed
     path runs at another P0 (soft asperities: STIFF_COMPLIANCE) or film floor (a thin one:
-    numerics.path_film_floor, path_floor), these then come down to the scene's at full speed.
+    numerics.path_film_floor), these then come down to the scene's at full speed.
 
     ``start_fraction`` > 0 is a warm start: the problem's state is taken as converged at that
     fraction of the scene's speeds (e.g. the previous speed of a sweep over V, after
@@ -122,8 +123,8 @@ def _start_settings(scene, soft: bool, thin: bool) -> str:
     """The settings the speed path runs under instead of the scene's, for its messages."""
     at = [f"P0 = {STIFF_COMPLIANCE:g} Pa (the stiff start for the scene's contact.compliance = "
           f"{scene.contact.compliance:g} Pa)"] if soft else []
-    at += [f"a film floor of {scene.numerics.path_film_floor * 1e9:g} nm (the start for the scene's air.film_floor = "
-           f"{scene.air.film_floor * 1e9:g} nm)"] if thin else []
+    at += [f"a film floor of {scene.numerics.path_film_floor * 1e9:g} nm (the start for the "
+           f"scene's air.film_floor = {scene.air.film_floor * 1e9:g} nm)"] if thin else []
     return "".join(f" at {a}" if i == 0 else f" and {a}" for i, a in enumerate(at))
 
 
@@ -355,13 +356,13 @@ def _other_remedies(exit_m: float, floor_m: float, path_m: float) -> str:
     P0 = 100 Pa, which stops at 32.7 kPa, converges at a 40 nm floor from a 160 nm path (not from
     a 40 nm one: 1166 Pa), and a 3 um tape at 7.1 m/s (P0 420 Pa) at its 10 nm from a 40 nm path
     (tests/test_stress.py). Those are 4 and 16 times the larger of the two floors."""
-    thick = max(floor_m, path_m)
+    thick, grow = max(floor_m, path_m), PATH_FLOOR_GROWTH
     return (f", or a finer wrap exit (numerics.h_wrap_exit: this mesh's exit cells are "
             f"{exit_m * 1e6:g} um), where the exit's pressure spike can stop the path before the "
             f"soft contact does, or a larger air.film_floor (now {floor_m * 1e9:g} nm), where the "
             f"tape rests on the asperities (it moves the figures there: README, Film floor), or "
             f"run the paths at a thicker film floor that then comes down to the scene's at full "
-            f"speed (numerics.path_film_floor = {4 * thick * 1e9:g} to {16 * thick * 1e9:g} nm; "
+            f"speed (numerics.path_film_floor = {grow * thick * 1e9:g} to {grow**2 * thick * 1e9:g} nm; "
             f"now {path_m * 1e9:g} nm)")
 
 
@@ -386,8 +387,8 @@ def _compliance(problem, solver, goal: float, rejected: list, final: bool = True
 
 
 def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = True) -> list[SolveInfo]:
-    """At full speed, the film floor from numerics.path_film_floor (FLOOR_START by default) down to ``goal`` [m] (_descend, steps of up
-    to FLOOR_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
+    """At full speed, the film floor from numerics.path_film_floor (FLOOR_START by default) down
+    to ``goal`` [m] (_descend, steps of up to FLOOR_RATIO). ``final`` False: the state at the goal is solved to STEP_RTOL too."""
     def out_of_reach(done, err):
         return (f"film-floor continuation at full speed stopped at air.film_floor = {done * 1e9:.4g} "
                 f"nm of {goal * 1e9:.4g} nm: {err.diagnosis} Floors below {done * 1e9:.4g} nm are "
@@ -395,8 +396,8 @@ def film_floor_path(problem, solver, goal: float, rejected: list, final: bool = 
                 f"the floored film carries the flow past the contact spot, and the thinner it is the "
                 f"deeper the suction there (README, Film floor). Use a larger air.film_floor "
                 f"(-{solver.prefix}snes_monitor shows the Newton steps).")
-    return _descend(problem, solver, problem.set_film_floor, problem.scene.numerics.path_film_floor, goal, FLOOR_RATIO,
-                    lambda value: f"film floor = {value * 1e9:.4g} nm", out_of_reach, rejected, final)
+    return _descend(problem, solver, problem.set_film_floor, problem.scene.numerics.path_film_floor,
+                    goal, FLOOR_RATIO, lambda value: f"film floor = {value * 1e9:.4g} nm", out_of_reach, rejected, final)
 
 
 def _descend(problem, solver, set_value, start: float, goal: float, max_ratio: float, label,

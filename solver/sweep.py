@@ -207,14 +207,14 @@ def solve_group(group: Group, sweep: Sweep, comm, run_id: str, sub_index: int = 
             row = _row(case, figures, warm, info.newton_iterations, info.continuation_steps, note)
         except SolverError as err:
             previous = 0.0  # the next speed starts from rest
-            row = _finer_exit_row(case, scene, comm, err, warm)
+            row = _retried_row(case, scene, comm, err, warm)
         row.update(scene_id=sweep.scene_id, run_id=run_id, ranks=comm.size, sub_communicator=sub_index,
                    wall_time_s=comm.allreduce(time.perf_counter() - start, op=_max()))
         rows.append(row)
     return rows
 
 
-def _finer_exit_row(case: Case, scene: Scene, comm, failed: SolverError, warm: bool) -> dict:
+def _retried_row(case: Case, scene: Scene, comm, failed: SolverError, warm: bool) -> dict:
     """The row of a case whose solve failed with ``failed``: solved again from rest on a mesh of
     its own with what cures the failure (finer wrap-exit cells, a thicker path: solver.retries,
     solver.pipeline.solve_again), else the failure's row."""
